@@ -1,0 +1,66 @@
+"""gearatlas workers: the model, the compiled integrator, analysis and the classifier.
+
+What a dask worker runs for one chunk of grid points (:func:`run_chunk`), and the same for one
+point for inspection (:func:`run_point`). No dask here.
+"""
+
+from ._errors import InputError
+from ._run import ChunkResult, PointResult, run_chunk, run_point, state_size
+from .analysis import (
+    N_LINES,
+    REGIME_NOT_COMPUTED,
+    REGIMES,
+    STATUS,
+    STATUS_NOT_COMPUTED,
+    classify,
+    dominant_lines,
+    find_period,
+    lyapunov_estimate,
+    spectrum,
+)
+from .parameters import (
+    MODELS,
+    PARAMETERS,
+    STIFFNESS_FORMS,
+    DimensionlessGroups,
+    ParameterInfo,
+    default_parameters,
+    dimensionless_groups,
+    gear_geometry,
+    parameter_names,
+    resolve_parameters,
+)
+from .settings import SETTING_NAMES, Integration, Thresholds, split_settings
+
+__all__ = [
+    "InputError",
+    "MODELS",
+    "PARAMETERS",
+    "STIFFNESS_FORMS",
+    "ParameterInfo",
+    "DimensionlessGroups",
+    "default_parameters",
+    "dimensionless_groups",
+    "gear_geometry",
+    "parameter_names",
+    "resolve_parameters",
+    "Integration",
+    "Thresholds",
+    "SETTING_NAMES",
+    "split_settings",
+    "REGIMES",
+    "REGIME_NOT_COMPUTED",
+    "STATUS",
+    "STATUS_NOT_COMPUTED",
+    "N_LINES",
+    "find_period",
+    "lyapunov_estimate",
+    "spectrum",
+    "dominant_lines",
+    "classify",
+    "ChunkResult",
+    "PointResult",
+    "run_chunk",
+    "run_point",
+    "state_size",
+]

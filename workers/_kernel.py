@@ -1,0 +1,175 @@
+"""The compiled integrator: fixed-step classical Runge-Kutta (RK4) over a chunk of points.
+
+Private: arrays and scalars in, preallocated outputs filled in place, an integer status per point.
+The step ``h = T / N`` divides the mesh period ``T = 2 pi / Omega`` exactly, and the periodic
+coefficients are read from a per-point table at the half-step phases by integer index
+(``2 i``, ``2 i + 1``, ``2 i + 2``), never from an accumulated float time, so a coefficient switch
+that falls on a step boundary always lands on the same side.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ._config import INLINE_FLAGS, NJIT_FLAGS
+from ._model import _dte, _rhs
+
+STATUS_OK = 0
+STATUS_NONFINITE = 3
+STATUS_BOUND = 4
+N_STATS = 6  # sum X, sum X^2, min X, max X, steps separated, steps in back contact
+
+
+@njit(**INLINE_FLAGS)
+def _rk4_step(model_id, y, table, i2, n2, pp, h, k1, k2, k3, k4, yt):
+    dim = y.shape[0]
+    _rhs(model_id, y, table[i2], pp, k1)
+    for d in range(dim):
+        yt[d] = y[d] + 0.5 * h * k1[d]
+    _rhs(model_id, yt, table[i2 + 1], pp, k2)
+    for d in range(dim):
+        yt[d] = y[d] + 0.5 * h * k2[d]
+    _rhs(model_id, yt, table[i2 + 1], pp, k3)
+    for d in range(dim):
+        yt[d] = y[d] + h * k3[d]
+    i_end = i2 + 2
+    if i_end >= n2:
+        i_end -= n2
+    _rhs(model_id, yt, table[i_end], pp, k4)
+    for d in range(dim):
+        y[d] += (h / 6.0) * (k1[d] + 2.0 * k2[d] + 2.0 * k3[d] + k4[d])
+
+
+@njit(**INLINE_FLAGS)
+def _check(y, bound):
+    """Status of a state: ok, non-finite, or beyond the blow-up bound."""
+    for d in range(y.shape[0]):
+        v = y[d]
+        if not math.isfinite(v):
+            return STATUS_NONFINITE
+        if abs(v) > bound:
+            return STATUS_BOUND
+    return STATUS_OK
+
+
+@njit(**NJIT_FLAGS)
+def _integrate_chunk(model_id, tables, pparams, periods, y_start, order, source,
+                     n_transient, n_sample, stride, with_lle, d0,
+                     adaptive, settle, min_transient, max_period, settle_tol, bound,
+                     initial, poincare, series, series_velocity, stats, lle_log,
+                     final, used, status):
+    """Integrate every point of a chunk; see :func:`workers._run.run_chunk` for the meaning.
+
+    Points are processed in ``order``; point p starts from ``final[source[p]]`` when
+    ``source[p] >= 0`` (continuation) and from ``y_start[p]`` otherwise.
+    """
+    n_points, n2, _ = tables.shape
+    spp = n2 // 2
+    dim = y_start.shape[1]
+    y = np.empty(dim)
+    yp = np.empty(dim)
+    k1 = np.empty(dim)
+    k2 = np.empty(dim)
+    k3 = np.empty(dim)
+    k4 = np.empty(dim)
+    yt = np.empty(dim)
+    ring = np.empty((max_period + 1, dim))
+    counts = np.zeros(max_period + 1, dtype=np.int64)
+    record_velocity = series_velocity.shape[1] > 0
+    for q in range(order.shape[0]):
+        p = order[q]
+        src = source[p]
+        for d in range(dim):
+            y[d] = final[src, d] if src >= 0 else y_start[p, d]
+            initial[p, d] = y[d]
+        table = tables[p]
+        pp = pparams[p]
+        h = periods[p] / spp
+        st = _check(y, bound)
+        # --- transient ---------------------------------------------------------------------
+        counts[:] = 0
+        n_used = 0
+        while st == STATUS_OK and n_used < n_transient:
+            for i in range(spp):
+                _rk4_step(model_id, y, table, 2 * i, n2, pp, h, k1, k2, k3, k4, yt)
+            n_used += 1
+            st = _check(y, bound)
+            if adaptive and st == STATUS_OK:
+                slot = n_used % (max_period + 1)
+                scale = 1.0
+                for d in range(dim):
+                    scale = max(scale, abs(y[d]))
+                done = False
+                for n in range(1, max_period + 1):
+                    if n_used - n < 1:
+                        break
+                    other = (n_used - n) % (max_period + 1)
+                    dist = 0.0
+                    for d in range(dim):
+                        dist = max(dist, abs(y[d] - ring[other, d]))
+                    if dist < settle_tol * scale:
+                        counts[n] += 1
+                    else:
+                        counts[n] = 0
+                    if n_used >= min_transient and counts[n] >= max(settle, 2 * n):
+                        done = True
+                for d in range(dim):
+                    ring[slot, d] = y[d]
+                if done:
+                    break
+        used[p] = n_used
+        # --- sampled window ----------------------------------------------------------------
+        stats[p, 0] = 0.0
+        stats[p, 1] = 0.0
+        stats[p, 2] = np.inf
+        stats[p, 3] = -np.inf
+        stats[p, 4] = 0.0
+        stats[p, 5] = 0.0
+        if with_lle:
+            norm = 1.0 / math.sqrt(dim)
+            for d in range(dim):
+                yp[d] = y[d] + d0 * norm
+        k = 0
+        while st == STATUS_OK and k < n_sample:
+            for d in range(dim):
+                poincare[p, k, d] = y[d]
+            for i in range(spp):
+                x, xd = _dte(model_id, y, table[2 * i])
+                if i % stride == 0:
+                    m = k * (spp // stride) + i // stride
+                    series[p, m] = x
+                    if record_velocity:
+                        series_velocity[p, m] = xd
+                stats[p, 0] += x
+                stats[p, 1] += x * x
+                stats[p, 2] = min(stats[p, 2], x)
+                stats[p, 3] = max(stats[p, 3], x)
+                if abs(x) < 1.0:
+                    stats[p, 4] += 1.0
+                if x < -1.0:
+                    stats[p, 5] += 1.0
+                _rk4_step(model_id, y, table, 2 * i, n2, pp, h, k1, k2, k3, k4, yt)
+                if with_lle:
+                    _rk4_step(model_id, yp, table, 2 * i, n2, pp, h, k1, k2, k3, k4, yt)
+            st = _check(y, bound)
+            if with_lle and st == STATUS_OK:
+                dist = 0.0
+                for d in range(dim):
+                    dist += (yp[d] - y[d]) ** 2
+                dist = math.sqrt(dist)
+                if dist > 0.0 and math.isfinite(dist):
+                    lle_log[p, k] = math.log(dist / d0)
+                    for d in range(dim):
+                        yp[d] = y[d] + (yp[d] - y[d]) * (d0 / dist)
+                else:
+                    lle_log[p, k] = np.nan
+                    norm = 1.0 / math.sqrt(dim)
+                    for d in range(dim):
+                        yp[d] = y[d] + d0 * norm
+            k += 1
+        status[p] = st
+        for d in range(dim):
+            final[p, d] = y[d]

@@ -1,0 +1,388 @@
+"""Typed layer over the kernel: validate, tabulate, allocate, integrate, analyse, classify."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar
+
+import numpy as np
+
+from . import analysis
+from ._errors import InputError
+from ._kernel import N_STATS, _integrate_chunk
+from ._model import MODEL_IDS, N_COEF, N_POINT_PARAMS, STATE_SIZE, initial_state, point_parameters
+from ._model import tabulate as _tabulate
+from .analysis import REGIMES, STATUS
+from .parameters import (
+    PARAMETERS,
+    DimensionlessGroups,
+    dimensionless_groups,
+    parameter_names,
+    resolve_parameters,
+)
+from .settings import Integration, Thresholds
+
+__all__ = ["ChunkResult", "PointResult", "run_chunk", "run_point", "state_size"]
+
+
+def state_size(model: str) -> int:
+    """Number of first-order states of ``model`` (10 for 'gear6dof', 2 for 'sdof')."""
+    parameter_names(model)  # validates the model name
+    return STATE_SIZE[model]
+
+
+@dataclass(frozen=True)
+class ChunkResult:
+    """Results of a chunk of points; every field's leading dimensions are the chunk shape S.
+
+    Units: DTE quantities in half-backlash units, LLE per unit dimensionless time, fractions of
+    the sampled time, line orders in multiples of the mesh frequency.
+    """
+
+    regime: np.ndarray  # int8, codes into REGIMES
+    period: np.ndarray  # int16, 0 = none found
+    lle: np.ndarray
+    lle_error: np.ndarray
+    dte_mean: np.ndarray
+    dte_rms: np.ndarray
+    dte_peak_to_peak: np.ndarray
+    separation_fraction: np.ndarray
+    backside_fraction: np.ndarray
+    transient_periods_used: np.ndarray  # int32
+    status: np.ndarray  # int8, codes into STATUS
+    poincare_dte: np.ndarray  # S + (sample_periods,)
+    line_order: np.ndarray  # S + (N_LINES,)
+    line_amplitude: np.ndarray  # S + (N_LINES,)
+    initial_state: np.ndarray  # S + (state_size,)
+    final_state: np.ndarray  # S + (state_size,)
+
+    EXTRA_DIMS: ClassVar[dict[str, str]] = {
+        "poincare_dte": "poincare",
+        "line_order": "line",
+        "line_amplitude": "line",
+        "initial_state": "state",
+        "final_state": "state",
+    }
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.regime.shape
+
+    def variables(self) -> dict[str, np.ndarray]:
+        """Every result array by name."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class PointResult:
+    """The result of :func:`run_point`: one point, with the trajectory when asked for."""
+
+    model: str
+    params: dict[str, Any]
+    groups: DimensionlessGroups
+    integration: Integration
+    regime: str
+    regime_code: int
+    period: int
+    lle: float
+    lle_error: float
+    dte_mean: float
+    dte_rms: float
+    dte_peak_to_peak: float
+    separation_fraction: float
+    backside_fraction: float
+    transient_periods_used: int
+    status: str
+    poincare_dte: np.ndarray
+    poincare_state: np.ndarray  # (sample_periods, state_size)
+    poincare_dte_velocity: np.ndarray
+    line_order: np.ndarray
+    line_amplitude: np.ndarray
+    initial_state: np.ndarray
+    final_state: np.ndarray
+    time: np.ndarray | None = None  # tau over the sampled window
+    dte: np.ndarray | None = None
+    dte_velocity: np.ndarray | None = None
+    spectrum_order: np.ndarray | None = None
+    spectrum_amplitude: np.ndarray | None = None
+
+    def as_json(self) -> dict[str, Any]:
+        """A JSON-ready dict of the scalar results, parameters and dimensionless groups."""
+
+        def clean(v):
+            if isinstance(v, float) and not math.isfinite(v):
+                return None
+            return v
+
+        lines = [
+            {"order": clean(float(o)), "amplitude": clean(float(a))}
+            for o, a in zip(self.line_order, self.line_amplitude, strict=True)
+            if math.isfinite(o)
+        ]
+        return {
+            "model": self.model,
+            "regime": self.regime,
+            "period": self.period,
+            "lle": clean(self.lle),
+            "lle_error": clean(self.lle_error),
+            "dte_mean": clean(self.dte_mean),
+            "dte_rms": clean(self.dte_rms),
+            "dte_peak_to_peak": clean(self.dte_peak_to_peak),
+            "separation_fraction": clean(self.separation_fraction),
+            "backside_fraction": clean(self.backside_fraction),
+            "transient_periods_used": self.transient_periods_used,
+            "status": self.status,
+            "spectral_lines": lines,
+            "params": {k: list(v) if isinstance(v, tuple) else v for k, v in self.params.items()},
+            "dimensionless": {k: list(v) if isinstance(v, tuple) else v
+                              for k, v in self.groups.as_dict().items()},
+            "integration": self.integration.as_dict(),
+        }
+
+    def summary(self) -> str:
+        """A short human-readable report."""
+        lines = ", ".join(f"{o:g}x: {a:.3g}" for o, a in
+                          zip(self.line_order, self.line_amplitude, strict=True)
+                          if math.isfinite(o))
+        return "\n".join([
+            f"model {self.model}, mesh_frequency {self.params['mesh_frequency']:g} (dimensionless)",
+            f"regime         {self.regime} (period {self.period}, status {self.status})",
+            f"LLE            {self.lle:.4g} +- {self.lle_error:.2g} per unit dimensionless time",
+            f"DTE            mean {self.dte_mean:.4g}, rms {self.dte_rms:.4g}, "
+            f"peak-to-peak {self.dte_peak_to_peak:.4g} (half-backlash units)",
+            f"contact        separated {self.separation_fraction:.3f}, "
+            f"back side {self.backside_fraction:.3f} of the time",
+            f"spectral lines {lines} (multiples of the mesh frequency: amplitude)",
+            "dimensionless groups:",
+            "  " + str(self.groups).replace("\n", "\n  "),
+        ])
+
+
+def _prepare(model: str, params: dict | None, varying: dict[str, np.ndarray]):
+    """Resolve every point's parameters and dimensionless groups; arrays of shape S."""
+    base = resolve_parameters(model, params)
+    names = list(varying)
+    arrays = [np.asarray(varying[n]) for n in names]
+    for n in names:
+        if n not in PARAMETERS or model not in PARAMETERS[n].models:
+            raise InputError(f"unknown varying parameter {n!r} for model {model!r}; use one of "
+                             f"{', '.join(parameter_names(model))}")
+    shapes = {a.shape for a in arrays}
+    if len(shapes) > 1:
+        raise InputError(f"varying arrays have different shapes {sorted(shapes)!r}; give every "
+                         "varying parameter an array of the same shape (e.g. from np.meshgrid)")
+    shape = arrays[0].shape if arrays else ()
+    groups = []
+    flat = [a.reshape(-1) for a in arrays]
+    n_points = int(np.prod(shape)) if shape else 1
+    for i in range(n_points):
+        overrides = {n: (f[i].item() if hasattr(f[i], "item") else f[i])
+                     for n, f in zip(names, flat, strict=True)}
+        groups.append(dimensionless_groups(model, resolve_parameters(model, {**base, **overrides})))
+    return base, shape, groups
+
+
+def _integrate(model: str, groups: list[DimensionlessGroups], integration: Integration,
+               thresholds: Thresholds, order: np.ndarray, source: np.ndarray,
+               y_start: np.ndarray, velocity: bool):
+    """Run the kernel on flat points and analyse; returns a dict of flat arrays."""
+    n = len(groups)
+    dim = STATE_SIZE[model]
+    spp = integration.steps_per_period
+    ns = integration.sample_periods
+    spsp = integration.spectrum_samples_per_period
+    tables = np.empty((n, 2 * spp, N_COEF))
+    pparams = np.empty((n, N_POINT_PARAMS))
+    periods = np.empty(n)
+    for i, g in enumerate(groups):
+        tables[i] = _tabulate(g, spp)
+        pparams[i] = point_parameters(g)
+        periods[i] = 2.0 * math.pi / g.mesh_frequency
+    initial = np.full((n, dim), np.nan)
+    poincare = np.full((n, ns, dim), np.nan)
+    series = np.full((n, ns * spsp), np.nan)
+    series_velocity = np.full((n, ns * spsp if velocity else 0), np.nan)
+    stats = np.full((n, N_STATS), np.nan)
+    lle_log = np.full((n, ns), np.nan)
+    final = np.full((n, dim), np.nan)
+    used = np.zeros(n, dtype=np.int32)
+    blow = np.zeros(n, dtype=np.int8)
+    _integrate_chunk(
+        MODEL_IDS[model], tables, pparams, periods, y_start, order, source,
+        integration.transient_periods, ns, spp // spsp, integration.lle,
+        integration.lle_perturbation, integration.adaptive_transient,
+        integration.settle_periods, integration.min_transient_periods,
+        integration.max_period, thresholds.period_tolerance, thresholds.blowup_bound,
+        initial, poincare, series, series_velocity, stats, lle_log, final, used, blow)
+
+    period = analysis.find_period(poincare, integration.max_period, thresholds.period_tolerance)
+    loose = analysis.find_period(poincare, integration.max_period,
+                                 thresholds.loose_period_tolerance)
+    if integration.lle:
+        lle, lle_err = analysis.lyapunov_estimate(lle_log, periods)
+    else:
+        lle, lle_err = np.full(n, np.nan), np.full(n, np.nan)
+    regime, period, status = analysis.classify(period, loose, lle, lle_err, blow, thresholds)
+    n_steps = ns * spp
+    mean = stats[:, 0] / n_steps
+    var = np.maximum(stats[:, 1] / n_steps - mean**2, 0.0)
+    order_axis, amp = analysis.spectrum(np.nan_to_num(series), spsp)
+    line_order, line_amp = analysis.dominant_lines(order_axis, amp)
+    if model == "gear6dof":
+        e0 = tables[:, 0, 3][:, None]
+        poincare_dte = poincare[:, :, 1] - poincare[:, :, 3] + poincare[:, :, 4] - e0
+        poincare_vel = (poincare[:, :, 6] - poincare[:, :, 8] + poincare[:, :, 9]
+                        - tables[:, 0, 4][:, None])
+    else:
+        poincare_dte, poincare_vel = poincare[:, :, 0], poincare[:, :, 1]
+    out = dict(
+        regime=regime, period=period, lle=lle, lle_error=lle_err,
+        dte_mean=mean, dte_rms=np.sqrt(var), dte_peak_to_peak=stats[:, 3] - stats[:, 2],
+        separation_fraction=stats[:, 4] / n_steps, backside_fraction=stats[:, 5] / n_steps,
+        transient_periods_used=used, status=status, poincare_dte=poincare_dte,
+        line_order=line_order, line_amplitude=line_amp, initial_state=initial,
+        final_state=final,
+    )
+    bad = blow != 0
+    if bad.any():  # a blown-up point has no meaningful statistics
+        for name in ("lle", "lle_error", "dte_mean", "dte_rms", "dte_peak_to_peak",
+                     "separation_fraction", "backside_fraction"):
+            out[name][bad] = np.nan
+        for name in ("line_order", "line_amplitude"):
+            out[name][bad] = np.nan
+    extras = dict(poincare_state=poincare, poincare_velocity=poincare_vel, series=series,
+                  series_velocity=series_velocity, spectrum=(order_axis, amp), periods=periods)
+    return out, extras
+
+
+def _start_states(groups, initial_states):
+    dim = len(initial_state(groups[0]))
+    if initial_states is None:
+        return np.array([initial_state(g) for g in groups]).reshape(len(groups), dim)
+    y = np.asarray(initial_states, dtype=float).reshape(len(groups), -1)
+    if y.shape[1] != dim or not np.all(np.isfinite(y)):
+        raise InputError(f"initial state of shape {y.shape!r} must have {dim} finite components "
+                         "per point")
+    return y
+
+
+def run_chunk(model: str, params: dict | None, varying: dict[str, np.ndarray], *,
+              integration: Integration | None = None, thresholds: Thresholds | None = None,
+              continue_along: int | None = None) -> ChunkResult:
+    """Integrate, analyse and classify a chunk of grid points.
+
+    Parameters
+    ----------
+    model : {'gear6dof', 'sdof'}
+    params : dict or None
+        Fixed parameter overrides of the model defaults.
+    varying : dict of str to ndarray
+        Parameter name -> values, all arrays of one shape S (e.g. ``np.meshgrid(a, b,
+        indexing="ij")``). Each point is ``params`` updated by its varying values.
+    integration : Integration, optional
+    thresholds : Thresholds, optional
+    continue_along : int, optional
+        Axis of S along which each point starts from the final state of its predecessor
+        (the first from ``x0``, ``v0``): continuation, the way frequency jumps show up.
+
+    Returns
+    -------
+    ChunkResult
+
+    Raises
+    ------
+    InputError
+        For a bad model, parameter, value or setting, before anything is integrated.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from workers import Integration, run_chunk
+    >>> res = run_chunk("sdof", {"load": 0.1}, {"mesh_frequency": np.array([0.5, 0.8])},
+    ...                 integration=Integration(steps_per_period=64, transient_periods=100,
+    ...                                         sample_periods=64, max_period=8))
+    >>> res.regime.shape
+    (2,)
+    """
+    integration = integration or Integration()
+    thresholds = thresholds or Thresholds()
+    if not isinstance(integration, Integration) or not isinstance(thresholds, Thresholds):
+        raise InputError("integration and thresholds must be Integration and Thresholds objects")
+    if not varying:
+        raise InputError("varying is empty; give at least one parameter with an array of values")
+    _, shape, groups = _prepare(model, params, varying)
+    n = len(groups)
+    index = np.arange(n).reshape(shape)
+    source = np.full(n, -1, dtype=np.int64)
+    if continue_along is not None:
+        if not isinstance(continue_along, int) or not 0 <= continue_along < len(shape):
+            raise InputError(f"continue_along={continue_along!r} is not an axis of the chunk "
+                             f"shape {shape!r}")
+        moved = np.moveaxis(index, continue_along, -1)
+        source[moved[..., 1:].reshape(-1)] = moved[..., :-1].reshape(-1)
+        order = moved.reshape(-1)  # along each row, in order
+    else:
+        order = index.reshape(-1)
+    y_start = _start_states(groups, None)
+    flat, _ = _integrate(model, groups, integration, thresholds, order.astype(np.int64), source,
+                         y_start, velocity=False)
+    return ChunkResult(**{k: v.reshape(shape + v.shape[1:]) for k, v in flat.items()})
+
+
+def run_point(model: str, params: dict | None = None, *, integration: Integration | None = None,
+              thresholds: Thresholds | None = None, initial_state: np.ndarray | None = None,
+              trajectory: bool = False) -> PointResult:
+    """Integrate, analyse and classify one point, optionally keeping its trajectory.
+
+    Parameters
+    ----------
+    model : {'gear6dof', 'sdof'}
+    params : dict, optional
+        Parameter overrides (strings are parsed).
+    initial_state : ndarray, optional
+        Full initial state (10 components for 'gear6dof', 2 for 'sdof'); default from ``x0``,
+        ``v0`` with the bearings at their static deflection.
+    trajectory : bool
+        Keep the DTE time history, its velocity and the full spectrum of the sampled window.
+
+    Examples
+    --------
+    >>> from workers import run_point
+    >>> run_point("sdof", {"mesh_frequency": 0.5}).regime
+    'periodic'
+    """
+    integration = integration or Integration()
+    thresholds = thresholds or Thresholds()
+    resolved = resolve_parameters(model, params)
+    groups = [dimensionless_groups(model, resolved)]
+    y_start = _start_states(groups, initial_state)
+    flat, extra = _integrate(model, groups, integration, thresholds, np.zeros(1, np.int64),
+                             np.full(1, -1, np.int64), y_start, velocity=trajectory)
+    spsp = integration.spectrum_samples_per_period
+    traj = {}
+    if trajectory:
+        h = extra["periods"][0] / spsp
+        start = int(flat["transient_periods_used"][0]) * extra["periods"][0]
+        m = extra["series"].shape[1]
+        traj = dict(time=start + h * np.arange(m), dte=extra["series"][0],
+                    dte_velocity=extra["series_velocity"][0],
+                    spectrum_order=extra["spectrum"][0], spectrum_amplitude=extra["spectrum"][1][0])
+    code = int(flat["regime"][0])
+    return PointResult(
+        model=model, params=resolved, groups=groups[0], integration=integration,
+        regime=REGIMES[code], regime_code=code, period=int(flat["period"][0]),
+        lle=float(flat["lle"][0]), lle_error=float(flat["lle_error"][0]),
+        dte_mean=float(flat["dte_mean"][0]), dte_rms=float(flat["dte_rms"][0]),
+        dte_peak_to_peak=float(flat["dte_peak_to_peak"][0]),
+        separation_fraction=float(flat["separation_fraction"][0]),
+        backside_fraction=float(flat["backside_fraction"][0]),
+        transient_periods_used=int(flat["transient_periods_used"][0]),
+        status=STATUS[int(flat["status"][0])],
+        poincare_dte=flat["poincare_dte"][0], poincare_state=extra["poincare_state"][0],
+        poincare_dte_velocity=extra["poincare_velocity"][0],
+        line_order=flat["line_order"][0], line_amplitude=flat["line_amplitude"][0],
+        initial_state=flat["initial_state"][0], final_state=flat["final_state"][0],
+        **traj,
+    )
+

@@ -1,0 +1,186 @@
+"""Analysis of sampled responses: period, largest Lyapunov exponent, spectrum, and the classifier.
+
+Plain numpy over a whole chunk at once (leading axis = points).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .settings import Thresholds
+
+__all__ = [
+    "REGIMES",
+    "REGIME_NOT_COMPUTED",
+    "STATUS",
+    "STATUS_NOT_COMPUTED",
+    "N_LINES",
+    "find_period",
+    "lyapunov_estimate",
+    "spectrum",
+    "dominant_lines",
+    "classify",
+]
+
+REGIMES = ("periodic", "subharmonic", "quasiperiodic", "chaotic", "unbounded")
+REGIME_NOT_COMPUTED = -1
+STATUS = {
+    0: "ok",
+    1: "unsettled",
+    2: "aperiodic_stable",
+    3: "nonfinite",
+    4: "bound_exceeded",
+    5: "aperiodic_no_lle",
+}
+STATUS_NOT_COMPUTED = -1
+N_LINES = 5
+_PERIODIC, _SUBHARMONIC, _QUASIPERIODIC, _CHAOTIC, _UNBOUNDED = range(5)
+
+
+def find_period(sections: np.ndarray, max_period: int, tolerance: float) -> np.ndarray:
+    """Smallest n <= ``max_period`` with the Poincare section repeating every n periods.
+
+    Parameters
+    ----------
+    sections : ndarray, shape (points, samples, state)
+        Stroboscopic states, once per mesh period. ``samples > max_period``.
+    max_period : int
+    tolerance : float
+        Relative: points n apart are equal when their max-norm distance, over every pair in the
+        last ``samples - max_period`` samples, is below ``tolerance * max(1, max |state|)``.
+
+    Returns
+    -------
+    ndarray of int16, shape (points,)
+        The period n, or 0 where none was found (or the sections are not finite).
+    """
+    n_samples = sections.shape[1]
+    window = n_samples - max_period
+    with np.errstate(invalid="ignore"):
+        scale = np.maximum(1.0, np.nanmax(np.abs(sections), axis=(1, 2)))
+    period = np.zeros(sections.shape[0], dtype=np.int16)
+    late = sections[:, n_samples - window:]
+    for n in range(max_period, 0, -1):  # downwards, so the smallest n wins
+        earlier = sections[:, n_samples - window - n: n_samples - n]
+        dist = np.max(np.abs(late - earlier), axis=(1, 2))
+        period[dist < tolerance * scale] = n
+    return period
+
+
+def lyapunov_estimate(log_growth: np.ndarray, mesh_period: np.ndarray,
+                      n_blocks: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """Largest Lyapunov exponent from per-period log growth of a renormalised separation.
+
+    Benettin et al. (1980): two trajectories a distance ``d0`` apart, renormalised to ``d0``
+    after every mesh period; ``log_growth[:, k] = log(d_k / d0)``. The exponent is their mean
+    over the sampled time, per unit dimensionless time; the error bar is the standard error of
+    the estimates over ``n_blocks`` equal blocks of the window.
+
+    Returns
+    -------
+    lle, lle_error : ndarray of float64, shape (points,)
+        NaN where the log growth is not finite.
+    """
+    n = log_growth.shape[1]
+    lle = log_growth.mean(axis=1) / mesh_period
+    blocks = n_blocks if n >= n_blocks else 1
+    size = n // blocks
+    if blocks > 1:
+        est = log_growth[:, : blocks * size].reshape(-1, blocks, size).mean(axis=2)
+        err = est.std(axis=1, ddof=1) / np.sqrt(blocks) / mesh_period
+    else:
+        err = np.full_like(lle, np.nan)
+    return lle, err
+
+
+def spectrum(series: np.ndarray, samples_per_period: int) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided amplitude spectrum of the DTE over a whole number of mesh periods.
+
+    Parameters
+    ----------
+    series : ndarray, shape (points, samples)
+        DTE at ``samples_per_period`` samples per mesh period.
+
+    Returns
+    -------
+    order : ndarray, shape (bins,)
+        Frequencies as multiples of the mesh frequency (resolution 1 / number of periods).
+    amplitude : ndarray, shape (points, bins)
+        Amplitude of each harmonic line (the mean is removed; rectangular window, exact for
+        responses periodic within the window).
+    """
+    n = series.shape[1]
+    centred = series - series.mean(axis=1, keepdims=True)
+    amp = np.abs(np.fft.rfft(centred, axis=1)) * (2.0 / n)
+    amp[:, 0] = 0.0
+    if n % 2 == 0:
+        amp[:, -1] /= 2.0
+    order = np.arange(amp.shape[1]) * samples_per_period / n
+    return order, amp
+
+
+def dominant_lines(order: np.ndarray, amplitude: np.ndarray,
+                   n_lines: int = N_LINES) -> tuple[np.ndarray, np.ndarray]:
+    """The ``n_lines`` largest local maxima of each spectrum: (orders, amplitudes), NaN-padded."""
+    n_points = amplitude.shape[0]
+    out_order = np.full((n_points, n_lines), np.nan)
+    out_amp = np.full((n_points, n_lines), np.nan)
+    padded = np.pad(amplitude, ((0, 0), (1, 1)), constant_values=-1.0)
+    peak = (amplitude > padded[:, :-2]) & (amplitude >= padded[:, 2:]) & (amplitude > 0)
+    for i in range(n_points):
+        idx = np.flatnonzero(peak[i])
+        if idx.size == 0:
+            continue
+        top = idx[np.argsort(-amplitude[i, idx], kind="stable")[:n_lines]]
+        out_order[i, : top.size] = order[top]
+        out_amp[i, : top.size] = amplitude[i, top]
+    return out_order, out_amp
+
+
+def classify(period: np.ndarray, loose_period: np.ndarray, lle: np.ndarray,
+             lle_error: np.ndarray, blowup_status: np.ndarray,
+             thresholds: Thresholds) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Label each point's steady response.
+
+    Decision rule, in this order:
+
+    1. ``unbounded`` where the integration blew up (``blowup_status`` 3: non-finite state,
+       4: a state component beyond ``thresholds.blowup_bound``).
+    2. ``periodic`` (n = 1) or ``subharmonic`` (1 < n <= max_period) where the Poincare section
+       repeats with period n at ``period_tolerance``; status ``ok``.
+    3. The same where it repeats only at ``loose_period_tolerance``; status ``unsettled``.
+    4. No period: with ``lle_margin = max(lle_zero_tolerance, lle_sigmas * lle_error)``,
+       ``chaotic`` if LLE > lle_margin; ``quasiperiodic`` if |LLE| <= lle_margin;
+       if LLE < -lle_margin the response is attracting but has no period <= max_period (a longer
+       subharmonic, or a transient still settling): ``subharmonic`` with period 0 and status
+       ``aperiodic_stable``. Without an LLE (``lle=False``) an aperiodic point is labelled
+       ``quasiperiodic`` with status ``aperiodic_no_lle``.
+
+    Returns
+    -------
+    regime : int8 codes into :data:`REGIMES`
+    period : int16 (0 = none)
+    status : int8 codes into :data:`STATUS`
+    """
+    n_points = period.shape[0]
+    regime = np.full(n_points, _QUASIPERIODIC, dtype=np.int8)
+    status = np.zeros(n_points, dtype=np.int8)
+    out_period = np.where(period > 0, period, loose_period).astype(np.int16)
+    has_period = out_period > 0
+    regime[has_period] = np.where(out_period[has_period] == 1, _PERIODIC, _SUBHARMONIC)
+    status[(period == 0) & (loose_period > 0)] = 1
+    aperiodic = ~has_period
+    margin = np.maximum(thresholds.lle_zero_tolerance,
+                        thresholds.lle_sigmas * np.nan_to_num(lle_error, nan=0.0))
+    no_lle = aperiodic & ~np.isfinite(lle)
+    chaotic = aperiodic & np.isfinite(lle) & (lle > margin)
+    stable = aperiodic & np.isfinite(lle) & (lle < -margin)
+    regime[chaotic] = _CHAOTIC
+    regime[stable] = _SUBHARMONIC
+    status[stable] = 2
+    status[no_lle] = 5
+    blown = blowup_status != 0
+    regime[blown] = _UNBOUNDED
+    status[blown] = blowup_status[blown]
+    out_period[blown] = 0
+    return regime, out_period, status
