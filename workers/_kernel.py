@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from ._config import INLINE_FLAGS, NJIT_FLAGS
-from ._model import _dte, _rhs
+from ._model import _dte, _gear_rhs, _sdof_rhs
 
 STATUS_OK = 0
 STATUS_NONFINITE = 3
@@ -24,23 +24,40 @@ N_STATS = 6  # sum X, sum X^2, min X, max X, steps separated, steps in back cont
 
 
 @njit(**INLINE_FLAGS)
-def _rk4_step(model_id, y, table, i2, n2, pp, h, k1, k2, k3, k4, yt):
-    dim = y.shape[0]
-    _rhs(model_id, y, table[i2], pp, k1)
-    for d in range(dim):
-        yt[d] = y[d] + 0.5 * h * k1[d]
-    _rhs(model_id, yt, table[i2 + 1], pp, k2)
-    for d in range(dim):
-        yt[d] = y[d] + 0.5 * h * k2[d]
-    _rhs(model_id, yt, table[i2 + 1], pp, k3)
-    for d in range(dim):
-        yt[d] = y[d] + h * k3[d]
+def _axpy10(y, a, k):
+    return (y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3],
+            y[4] + a * k[4], y[5] + a * k[5], y[6] + a * k[6], y[7] + a * k[7],
+            y[8] + a * k[8], y[9] + a * k[9])
+
+
+@njit(**INLINE_FLAGS)
+def _axpy2(y, a, k):
+    return (y[0] + a * k[0], y[1] + a * k[1])
+
+
+@njit(**INLINE_FLAGS)
+def _rk4_step(model_id, y, table, i2, n2, pp, h):
+    """One classical RK4 step of ``y`` (in place), coefficients at half-step phase rows."""
     i_end = i2 + 2
     if i_end >= n2:
         i_end -= n2
-    _rhs(model_id, yt, table[i_end], pp, k4)
-    for d in range(dim):
-        y[d] += (h / 6.0) * (k1[d] + 2.0 * k2[d] + 2.0 * k3[d] + k4[d])
+    w = h / 6.0
+    if model_id == 0:
+        s = (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9])
+        k1 = _gear_rhs(s, table, i2, pp)
+        k2 = _gear_rhs(_axpy10(s, 0.5 * h, k1), table, i2 + 1, pp)
+        k3 = _gear_rhs(_axpy10(s, 0.5 * h, k2), table, i2 + 1, pp)
+        k4 = _gear_rhs(_axpy10(s, h, k3), table, i_end, pp)
+        for d in range(10):
+            y[d] = s[d] + w * (k1[d] + 2.0 * k2[d] + 2.0 * k3[d] + k4[d])
+    else:
+        s2 = (y[0], y[1])
+        q1 = _sdof_rhs(s2, table, i2, pp)
+        q2 = _sdof_rhs(_axpy2(s2, 0.5 * h, q1), table, i2 + 1, pp)
+        q3 = _sdof_rhs(_axpy2(s2, 0.5 * h, q2), table, i2 + 1, pp)
+        q4 = _sdof_rhs(_axpy2(s2, h, q3), table, i_end, pp)
+        for d in range(2):
+            y[d] = s2[d] + w * (q1[d] + 2.0 * q2[d] + 2.0 * q3[d] + q4[d])
 
 
 @njit(**INLINE_FLAGS)
@@ -71,11 +88,6 @@ def _integrate_chunk(model_id, tables, pparams, periods, y_start, order, source,
     dim = y_start.shape[1]
     y = np.empty(dim)
     yp = np.empty(dim)
-    k1 = np.empty(dim)
-    k2 = np.empty(dim)
-    k3 = np.empty(dim)
-    k4 = np.empty(dim)
-    yt = np.empty(dim)
     ring = np.empty((max_period + 1, dim))
     counts = np.zeros(max_period + 1, dtype=np.int64)
     record_velocity = series_velocity.shape[1] > 0
@@ -86,7 +98,8 @@ def _integrate_chunk(model_id, tables, pparams, periods, y_start, order, source,
             y[d] = final[src, d] if src >= 0 else y_start[p, d]
             initial[p, d] = y[d]
         table = tables[p]
-        pp = pparams[p]
+        pr = pparams[p]
+        pp = (pr[0], pr[1], pr[2], pr[3], pr[4], pr[5], pr[6], pr[7])
         h = periods[p] / spp
         st = _check(y, bound)
         # --- transient ---------------------------------------------------------------------
@@ -94,7 +107,7 @@ def _integrate_chunk(model_id, tables, pparams, periods, y_start, order, source,
         n_used = 0
         while st == STATUS_OK and n_used < n_transient:
             for i in range(spp):
-                _rk4_step(model_id, y, table, 2 * i, n2, pp, h, k1, k2, k3, k4, yt)
+                _rk4_step(model_id, y, table, 2 * i, n2, pp, h)
             n_used += 1
             st = _check(y, bound)
             if adaptive and st == STATUS_OK:
@@ -122,12 +135,12 @@ def _integrate_chunk(model_id, tables, pparams, periods, y_start, order, source,
                     break
         used[p] = n_used
         # --- sampled window ----------------------------------------------------------------
-        stats[p, 0] = 0.0
-        stats[p, 1] = 0.0
-        stats[p, 2] = np.inf
-        stats[p, 3] = -np.inf
-        stats[p, 4] = 0.0
-        stats[p, 5] = 0.0
+        s_sum = 0.0
+        s_sq = 0.0
+        s_min = np.inf
+        s_max = -np.inf
+        n_sep = 0
+        n_back = 0
         if with_lle:
             norm = 1.0 / math.sqrt(dim)
             for d in range(dim):
@@ -137,23 +150,23 @@ def _integrate_chunk(model_id, tables, pparams, periods, y_start, order, source,
             for d in range(dim):
                 poincare[p, k, d] = y[d]
             for i in range(spp):
-                x, xd = _dte(model_id, y, table[2 * i])
+                x, xd = _dte(model_id, y, table, 2 * i)
                 if i % stride == 0:
                     m = k * (spp // stride) + i // stride
                     series[p, m] = x
                     if record_velocity:
                         series_velocity[p, m] = xd
-                stats[p, 0] += x
-                stats[p, 1] += x * x
-                stats[p, 2] = min(stats[p, 2], x)
-                stats[p, 3] = max(stats[p, 3], x)
+                s_sum += x
+                s_sq += x * x
+                s_min = min(s_min, x)
+                s_max = max(s_max, x)
                 if abs(x) < 1.0:
-                    stats[p, 4] += 1.0
+                    n_sep += 1
                 if x < -1.0:
-                    stats[p, 5] += 1.0
-                _rk4_step(model_id, y, table, 2 * i, n2, pp, h, k1, k2, k3, k4, yt)
+                    n_back += 1
+                _rk4_step(model_id, y, table, 2 * i, n2, pp, h)
                 if with_lle:
-                    _rk4_step(model_id, yp, table, 2 * i, n2, pp, h, k1, k2, k3, k4, yt)
+                    _rk4_step(model_id, yp, table, 2 * i, n2, pp, h)
             st = _check(y, bound)
             if with_lle and st == STATUS_OK:
                 dist = 0.0
@@ -170,6 +183,12 @@ def _integrate_chunk(model_id, tables, pparams, periods, y_start, order, source,
                     for d in range(dim):
                         yp[d] = y[d] + d0 * norm
             k += 1
+        stats[p, 0] = s_sum
+        stats[p, 1] = s_sq
+        stats[p, 2] = s_min
+        stats[p, 3] = s_max
+        stats[p, 4] = n_sep
+        stats[p, 5] = n_back
         status[p] = st
         for d in range(dim):
             final[p, d] = y[d]

@@ -8,7 +8,7 @@ Two parts:
   with ``phi = sum_j lambda_j k_j / k``), ``mu*psi`` (friction moment factor,
   ``sum_j eta_j Ff_j = mu psi F``), ``e`` (static transmission error) and ``de/dtau``. For 'sdof'
   column 3 holds the STE forcing ``sum_j e_j (j Omega)^2 cos(j Omega tau)``.
-* :func:`_rhs`, the dimensionless right-hand side, compiled with numba.
+* :func:`_gear_rhs` and :func:`_sdof_rhs`, the dimensionless right-hand sides (numba, inlined).
 """
 
 from __future__ import annotations
@@ -153,38 +153,43 @@ def initial_state(g: DimensionlessGroups) -> np.ndarray:
 
 
 @njit(**INLINE_FLAGS)
-def _dte(model_id, y, c):
+def _dte(model_id, y, table, row):
     """Dynamic transmission error X (half-backlash units) and its tau-derivative."""
     if model_id == 0:
-        return y[1] - y[3] + y[4] - c[3], y[6] - y[8] + y[9] - c[4]
+        return y[1] - y[3] + y[4] - table[row, 3], y[6] - y[8] + y[9] - table[row, 4]
     return y[0], y[1]
 
 
 @njit(**INLINE_FLAGS)
-def _rhs(model_id, y, c, pp, out):
-    """Dimensionless right-hand side (MODEL.md, 'Dimensionless form'), written into ``out``.
+def _gear_rhs(y, table, row, pp):
+    """gear6dof right-hand side (MODEL.md, 'Dimensionless form') as a tuple.
 
-    gear6dof state: u1, v1, u2, v2, p and their velocities; pp = (2 zeta_b1 wb1, wb1^2,
-    2 zeta_b2 wb2, wb2^2, m_e/m1, m_e/m2, 2 zeta_h, FT); c = one row of :func:`tabulate`.
+    ``y`` = (u1, v1, u2, v2, p) and their tau-derivatives; ``pp`` = (2 zeta_b1 wb1, wb1^2,
+    2 zeta_b2 wb2, wb2^2, m_e/m1, m_e/m2, 2 zeta_h, FT); the periodic coefficients are row ``row``
+    of the :func:`tabulate` table (kappa, mu phi, mu psi, e, de/dtau).
     """
-    if model_id == 0:
-        x = y[1] - y[3] + y[4] - c[3]
-        xd = y[6] - y[8] + y[9] - c[4]
-        fx = x - min(1.0, max(-1.0, x))  # backlash, both flanks
-        force = c[0] * fx + pp[6] * xd
-        friction = c[1] * force
-        out[0] = y[5]
-        out[1] = y[6]
-        out[2] = y[7]
-        out[3] = y[8]
-        out[4] = y[9]
-        out[5] = -pp[0] * y[5] - pp[1] * y[0] + pp[4] * friction
-        out[6] = -pp[0] * y[6] - pp[1] * y[1] - pp[4] * force
-        out[7] = -pp[2] * y[7] - pp[3] * y[2] - pp[5] * friction
-        out[8] = -pp[2] * y[8] - pp[3] * y[3] + pp[5] * force
-        out[9] = pp[7] - force - c[2] * force
-    else:
-        x = y[0]
-        fx = x - min(1.0, max(-1.0, x))
-        out[0] = y[1]
-        out[1] = pp[7] + c[3] - pp[6] * y[1] - c[0] * fx
+    x = y[1] - y[3] + y[4] - table[row, 3]
+    xd = y[6] - y[8] + y[9] - table[row, 4]
+    fx = x - min(1.0, max(-1.0, x))  # backlash, both flanks
+    force = table[row, 0] * fx + pp[6] * xd  # F = kappa f(X) + 2 zeta_h X'
+    friction = table[row, 1] * force  # sum_j Ff_j = mu phi F
+    return (
+        y[5],
+        y[6],
+        y[7],
+        y[8],
+        y[9],
+        -pp[0] * y[5] - pp[1] * y[0] + pp[4] * friction,
+        -pp[0] * y[6] - pp[1] * y[1] - pp[4] * force,
+        -pp[2] * y[7] - pp[3] * y[2] - pp[5] * friction,
+        -pp[2] * y[8] - pp[3] * y[3] + pp[5] * force,
+        pp[7] - force - table[row, 2] * force,  # p'' = FT - F - mu psi F
+    )
+
+
+@njit(**INLINE_FLAGS)
+def _sdof_rhs(y, table, row, pp):
+    """sdof (Kahraman-Singh) right-hand side: X'' = FT + forcing - 2 zeta X' - kappa f(X)."""
+    x = y[0]
+    fx = x - min(1.0, max(-1.0, x))
+    return (y[1], pp[7] + table[row, 3] - pp[6] * y[1] - table[row, 0] * fx)
