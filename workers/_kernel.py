@@ -72,6 +72,51 @@ def _check(y, bound):
     return STATUS_OK
 
 
+@njit(**INLINE_FLAGS)
+def _settled(y, n_used, ring, hist, counts, max_period, settle, min_transient, tol):
+    """Adaptive transient test after period ``n_used``: has the section settled on a period?
+
+    Period n has settled when the section has repeated n periods apart within ``tol`` (relative,
+    max norm) for ``max(settle, 2 n)`` consecutive periods, and for every divisor m < n of n the
+    distance m periods apart is not still shrinking (it is >= 90 % of its largest value over the
+    last ``settle`` periods). Without the second rule a response still converging to period 1
+    through an alternating (multiplier near -1) approach looks settled on period 2 first.
+    """
+    dim = y.shape[0]
+    n_ring = max_period + 1
+    n_hist = settle + 1
+    slot = n_used % n_ring
+    hslot = n_used % n_hist
+    scale = 1.0
+    for d in range(dim):
+        scale = max(scale, abs(y[d]))
+    for n in range(1, max_period + 1):
+        dist = np.inf
+        if n_used - n >= 1:
+            other = (n_used - n) % n_ring
+            dist = 0.0
+            for d in range(dim):
+                dist = max(dist, abs(y[d] - ring[other, d]))
+        hist[hslot, n] = dist
+        if dist < tol * scale:
+            counts[n] += 1
+        else:
+            counts[n] = 0
+    for d in range(dim):
+        ring[slot, d] = y[d]
+    if n_used < min_transient or n_used <= settle:
+        return False
+    for n in range(1, max_period + 1):
+        if counts[n] >= max(settle, 2 * n):
+            stationary = True
+            for m in range(1, n):
+                if n % m == 0 and hist[hslot, m] < 0.9 * hist[:, m].max():
+                    stationary = False
+            if stationary:
+                return True
+    return False
+
+
 @njit(**NJIT_FLAGS)
 def _integrate_chunk(model_id, tables, pparams, periods, y_start, order, source,
                      n_transient, n_sample, stride, with_lle, d0,
@@ -89,6 +134,7 @@ def _integrate_chunk(model_id, tables, pparams, periods, y_start, order, source,
     y = np.empty(dim)
     yp = np.empty(dim)
     ring = np.empty((max_period + 1, dim))
+    hist = np.empty((settle + 1, max_period + 1))
     counts = np.zeros(max_period + 1, dtype=np.int64)
     record_velocity = series_velocity.shape[1] > 0
     for q in range(order.shape[0]):
@@ -111,27 +157,8 @@ def _integrate_chunk(model_id, tables, pparams, periods, y_start, order, source,
             n_used += 1
             st = _check(y, bound)
             if adaptive and st == STATUS_OK:
-                slot = n_used % (max_period + 1)
-                scale = 1.0
-                for d in range(dim):
-                    scale = max(scale, abs(y[d]))
-                done = False
-                for n in range(1, max_period + 1):
-                    if n_used - n < 1:
-                        break
-                    other = (n_used - n) % (max_period + 1)
-                    dist = 0.0
-                    for d in range(dim):
-                        dist = max(dist, abs(y[d] - ring[other, d]))
-                    if dist < settle_tol * scale:
-                        counts[n] += 1
-                    else:
-                        counts[n] = 0
-                    if n_used >= min_transient and counts[n] >= max(settle, 2 * n):
-                        done = True
-                for d in range(dim):
-                    ring[slot, d] = y[d]
-                if done:
+                if _settled(y, n_used, ring, hist, counts, max_period, settle, min_transient,
+                            settle_tol):
                     break
         used[p] = n_used
         # --- sampled window ----------------------------------------------------------------

@@ -56,8 +56,8 @@ def find_period(sections: np.ndarray, max_period: int, tolerance: float) -> np.n
     """
     n_samples = sections.shape[1]
     window = n_samples - max_period
-    with np.errstate(invalid="ignore"):
-        scale = np.maximum(1.0, np.nanmax(np.abs(sections), axis=(1, 2)))
+    finite = np.nan_to_num(np.abs(sections), nan=0.0, posinf=0.0)
+    scale = np.maximum(1.0, finite.max(axis=(1, 2)))
     period = np.zeros(sections.shape[0], dtype=np.int16)
     late = sections[:, n_samples - window:]
     for n in range(max_period, 0, -1):  # downwards, so the smallest n wins

@@ -293,7 +293,10 @@ class DimensionlessGroups:
         return a + b * xi
 
     def __str__(self) -> str:
-        rows = [f"{f.name} = {getattr(self, f.name)!r}" for f in fields(self)]
+        names = [f.name for f in fields(self)]
+        if self.model == "sdof":  # the gear and bearing groups do not exist in the sdof model
+            names = names[: names.index("harmonics")]
+        rows = [f"{n} = {getattr(self, n)!r}" for n in names]
         return "\n".join(rows)
 
 
