@@ -1,0 +1,158 @@
+"""The pipeline's subcommands: ``submit``, ``status``, ``cluster`` and ``demo``."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import threading
+
+from workers import REGIMES, InputError
+
+__all__ = ["register"]
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return value
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=_positive_int, metavar="N",
+                       help="worker processes of the embedded local cluster (default 2)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="use an existing dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--store", metavar="PATH",
+                   help="zarr store to write (overrides the spec's store; relative to here)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing sweep of the same name made from a different spec")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--max-in-flight", type=_positive_int, metavar="N",
+                   help="chunks submitted but not yet stored (default 2 x worker threads)")
+
+
+def _run(spec, args: argparse.Namespace) -> int:
+    from .run import run_sweep
+
+    try:
+        summary = run_sweep(spec, workers=args.workers, scheduler=args.scheduler,
+                            overwrite=args.overwrite, progress=not args.no_progress,
+                            max_in_flight=args.max_in_flight)
+    except KeyboardInterrupt:
+        print(f"gearatlas: interrupted; the chunks already stored in {spec.store} are kept: "
+              "run the same command again to compute the rest", file=sys.stderr)
+        return 130
+    return 0 if summary.complete else 1
+
+
+def _cmd_submit(args: argparse.Namespace) -> int:
+    from .spec import load_spec
+
+    return _run(load_spec(args.spec, store=args.store), args)
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from ._demo import DEMO_SPEC
+    from .spec import parse_spec
+
+    spec = parse_spec(DEMO_SPEC, store=args.store, source="the built-in demo spec")
+    return _run(spec, args)
+
+
+def _cmd_status(args: argparse.Namespace) -> int:
+    import catalogs
+
+    sweeps = catalogs.list_sweeps(args.store)
+    rows = [dict(s) for s in (sweeps.to_dict("records") if hasattr(sweeps, "to_dict")
+                              else sweeps)]
+    if args.sweep is not None:
+        names = [r["name"] for r in rows]
+        if args.sweep not in names:
+            raise InputError(f"--sweep {args.sweep!r} is not in {args.store!r}; its sweeps are: "
+                             f"{', '.join(names) or '(none)'}")
+        rows = [r for r in rows if r["name"] == args.sweep]
+    if not rows:
+        print(f"{args.store}: no sweeps")
+        return 0
+    for row in rows:
+        name = row["name"]
+        done, total = int(row["chunks_done"]), int(row["chunks_total"])
+        counts = catalogs.regime_counts(catalogs.open_sweep(args.store, name))
+        shown = ", ".join(f"{k} {int(counts.get(k, 0))}" for k in REGIMES)
+        missing = int(counts.get("not_computed", 0))
+        state = "complete" if done == total else f"{total - done} chunks missing"
+        print(f"{name}: {done}/{total} chunks ({state}); regimes: {shown}; "
+              f"not computed: {missing} points")
+    return 0
+
+
+def _cmd_cluster(args: argparse.Namespace) -> int:
+    from distributed import Client
+
+    from .run import local_cluster
+
+    dashboard = args.dashboard_address or f"{args.host}:0"
+    cluster = local_cluster(args.workers, host=args.host, scheduler_port=args.port,
+                            dashboard_address=dashboard)
+    stop = threading.Event()
+    previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        with Client(cluster) as client:
+            n = len(client.scheduler_info()["workers"])
+        print(f"scheduler: {cluster.scheduler_address}", flush=True)
+        print(f"dashboard: {cluster.dashboard_link}", flush=True)
+        print(f"workers:   {n} processes, 1 thread each", flush=True)
+        print(f"use it:    gearatlas submit SPEC.toml --scheduler {cluster.scheduler_address}",
+              flush=True)
+        print("press Ctrl-C to stop", flush=True)
+        try:
+            while not stop.wait(0.5):
+                pass
+        except KeyboardInterrupt:
+            pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        cluster.close()
+    print("cluster stopped", flush=True)
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add ``submit``, ``status``, ``cluster`` and ``demo`` to the ``gearatlas`` parser."""
+    p = subparsers.add_parser("submit", help="compute a sweep (only the chunks not yet stored)",
+                              description="Compute the sweep of a TOML spec into its zarr store: "
+                              "resumes an interrupted sweep, refuses a different spec under an "
+                              "existing name unless --overwrite.")
+    p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec")
+    _add_run_options(p)
+    p.set_defaults(func=_cmd_submit)
+
+    p = subparsers.add_parser("demo", help="compute the small demo sweep (about a minute)",
+                              description="The demo sweep of examples/demo.toml: support "
+                              "stiffness by mesh frequency of the default gear6dof model.")
+    _add_run_options(p)
+    p.set_defaults(func=_cmd_demo)
+
+    p = subparsers.add_parser("status", help="chunks done / total and regime counts of sweeps")
+    p.add_argument("store", metavar="STORE", help="the zarr store")
+    p.add_argument("--sweep", metavar="NAME", help="only this sweep")
+    p.set_defaults(func=_cmd_status)
+
+    p = subparsers.add_parser("cluster", help="run a local dask cluster for other terminals",
+                              description="Start a dask scheduler and worker processes (one "
+                              "thread each), print the scheduler address and run until Ctrl-C.")
+    p.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1, metavar="N",
+                   help="worker processes (default: one per core)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="interface to listen on (default 127.0.0.1: this machine only)")
+    p.add_argument("--port", type=int, default=8786, help="scheduler port (default 8786; 0: any)")
+    p.add_argument("--dashboard-address", metavar="HOST:PORT",
+                   help="dashboard/HTTP address (default HOST:0, a free port)")
+    p.set_defaults(func=_cmd_cluster)

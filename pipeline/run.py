@@ -1,0 +1,268 @@
+"""Run a sweep on a dask.distributed cluster: submit missing chunks, stream results to the store.
+
+The client (this process) is the only writer of the store: workers compute chunks with
+``workers.run_chunk`` and return plain numpy results, so any cluster works (an embedded
+``LocalCluster``, ``gearatlas cluster``, docker compose, dask-jobqueue, dask-kubernetes) without a
+shared filesystem.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from workers import REGIMES, InputError
+
+from .plan import Chunk, plan_chunks
+from .spec import SweepSpec, load_spec
+
+__all__ = ["run_sweep", "SweepSummary", "local_cluster", "TASK_RETRIES"]
+
+#: Retries of a chunk task whose worker raised (a lost worker is rescheduled by the scheduler).
+TASK_RETRIES = 3
+
+
+@dataclass
+class SweepSummary:
+    """What :func:`run_sweep` did.
+
+    Attributes
+    ----------
+    store, name : str
+        Where the atlas is.
+    shape : (int, int)
+        Grid shape.
+    chunks_total, chunks_before, chunks_submitted, chunks_written : int
+        Chunks of the sweep; already stored when the run started; submitted and written by this
+        run.
+    points_computed : int
+        Grid points computed by this run.
+    regime_counts : dict
+        Regime name -> number of points computed by this run.
+    seconds : float
+        Wall time of the run.
+    scheduler : str or None
+        Address of the scheduler used (None when nothing had to be computed).
+    """
+
+    store: str
+    name: str
+    shape: tuple[int, int]
+    chunks_total: int
+    chunks_before: int
+    chunks_submitted: int = 0
+    chunks_written: int = 0
+    points_computed: int = 0
+    regime_counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(REGIMES, 0))
+    seconds: float = 0.0
+    scheduler: str | None = None
+
+    @property
+    def complete(self) -> bool:
+        return self.chunks_before + self.chunks_written == self.chunks_total
+
+    def message(self) -> str:
+        """Where the atlas is and how to open it (what ``gearatlas submit`` prints)."""
+        n0, n1 = self.shape
+        if self.chunks_submitted == 0 and self.complete:
+            head = (f"sweep {self.name!r} is already complete in {self.store} "
+                    f"({self.chunks_total}/{self.chunks_total} chunks); nothing to compute")
+        else:
+            counts = ", ".join(f"{k} {v}" for k, v in self.regime_counts.items() if v)
+            rate = self.points_computed / self.seconds if self.seconds > 0 else float("nan")
+            head = (f"sweep {self.name!r}: computed {self.chunks_written} chunks "
+                    f"({self.points_computed} points) in {self.seconds:.1f} s "
+                    f"({rate:.0f} points/s); regimes: {counts or 'none'}")
+        return "\n".join([
+            head,
+            f"atlas: {self.store} (group {self.name!r}, {n0} x {n1} points, "
+            f"{self.chunks_before + self.chunks_written}/{self.chunks_total} chunks stored)",
+            f"open it: xarray.open_zarr({self.store!r}, group={self.name!r})",
+            f"     or: gearatlas inspect {self.store} --sweep {self.name}",
+        ])
+
+
+def local_cluster(n_workers: int = 2, **kwargs: Any):
+    """The embedded cluster: worker processes, one thread each, everything on 127.0.0.1.
+
+    Scheduler, workers, nannies and the HTTP/dashboard server all bind to the loopback
+    interface (dashboard on a free port), so nothing is reachable from other machines.
+    """
+    from distributed import LocalCluster
+
+    opts = dict(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                dashboard_address="127.0.0.1:0")
+    opts.update(kwargs)
+    return LocalCluster(**opts)
+
+
+def _connect(scheduler: str):
+    from distributed import Client
+
+    if not isinstance(scheduler, str) or not scheduler.strip():
+        raise InputError(f"--scheduler {scheduler!r} is not an address; give e.g. "
+                         "tcp://127.0.0.1:8786")
+    try:
+        return Client(scheduler, timeout="20s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        msg = " ".join(str(exc).split())[:200]
+        raise InputError(f"--scheduler {scheduler!r}: cannot connect ({msg}); check the address "
+                         "or start one with `gearatlas cluster --workers 2`") from None
+
+
+def _count_regimes(regime: np.ndarray) -> np.ndarray:
+    codes = np.asarray(regime).ravel()
+    codes = codes[(codes >= 0) & (codes < len(REGIMES))]
+    return np.bincount(codes.astype(np.int64), minlength=len(REGIMES))
+
+
+def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None,
+              scheduler: str | None = None, overwrite: bool = False, progress: bool = True,
+              max_in_flight: int | None = None, report: bool = True,
+              _after_write: Callable[[Chunk, SweepSummary], None] | None = None) -> SweepSummary:
+    """Compute every chunk of ``spec`` not yet in its store, writing each as it arrives.
+
+    Parameters
+    ----------
+    spec : SweepSpec or path
+        The sweep (a path is read with :func:`load_spec`).
+    workers : int, optional
+        Worker processes of the embedded ``LocalCluster`` (default 2). Not with ``scheduler``.
+    scheduler : str, optional
+        Address of an existing dask scheduler (any cluster; the store is written here, by the
+        client, so workers need no access to it).
+    overwrite : bool
+        Replace an existing sweep of the same name whose spec differs (otherwise refused).
+    progress : bool
+        Show a progress bar on stderr (points, rate, ETA, regime counts so far).
+    max_in_flight : int, optional
+        Chunks submitted but not yet written; default twice the cluster's worker threads. Bounds
+        client and worker memory whatever the grid size.
+    report : bool
+        Print :meth:`SweepSummary.message` (where the atlas is, how to open it) at the end.
+
+    Returns
+    -------
+    SweepSummary
+
+    Notes
+    -----
+    The sweep's lock (``catalogs.sweep_lock``) is held for the whole run, so a second submission
+    of the same sweep into the same store is refused. Resume: ``catalogs.completed_chunks``
+    lists the chunks already stored; only the others are submitted (a finished sweep submits
+    nothing and starts no cluster). Each task has an explicit key, ``retries=3`` and
+    ``pure=False``; a worker lost mid-task has its task rescheduled by the scheduler. Killing
+    the client loses at most the chunks in flight.
+    """
+    import catalogs
+
+    if not isinstance(spec, SweepSpec):
+        spec = load_spec(spec)
+    if workers is not None and scheduler is not None:
+        raise InputError(f"workers={workers!r} and scheduler={scheduler!r}: give one of them "
+                         "(--workers starts a local cluster, --scheduler uses an existing one)")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise InputError(f"--workers {workers!r} must be a positive integer, e.g. --workers 2")
+    if max_in_flight is not None and (isinstance(max_in_flight, bool)
+                                      or not isinstance(max_in_flight, int) or max_in_flight < 1):
+        raise InputError(f"max_in_flight={max_in_flight!r} must be a positive integer")
+
+    t0 = time.perf_counter()
+    client = _connect(scheduler) if scheduler is not None else None
+    cluster = None
+    try:
+        with catalogs.sweep_lock(spec.store, spec.name):
+            catalogs.create_sweep(
+                spec.store, spec.name, axes={a.name: a.array for a in spec.axes},
+                spacing={a.name: a.spacing for a in spec.axes}, chunks=spec.chunks,
+                model=spec.model, params=spec.resolved_params, integration=spec.integration,
+                thresholds=spec.thresholds, continuation=spec.continuation,
+                spec_text=spec.text, fingerprint=spec.fingerprint, overwrite=overwrite)
+            chunks = plan_chunks(spec)
+            done = catalogs.completed_chunks(spec.store, spec.name)
+            todo = [c for c in chunks if c.index not in done]
+            summary = SweepSummary(store=spec.store, name=spec.name, shape=spec.shape,
+                                   chunks_total=len(chunks), chunks_before=len(chunks) - len(todo))
+            if todo:
+                if client is None:
+                    cluster = local_cluster(workers or 2)
+                    from distributed import Client
+
+                    client = Client(cluster)
+                summary.scheduler = client.scheduler.address
+                _stream(client, spec, todo, summary, progress=progress,
+                        max_in_flight=max_in_flight, after_write=_after_write)
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    summary.seconds = time.perf_counter() - t0
+    if report:
+        print(summary.message(), flush=True)
+    return summary
+
+
+def _stream(client, spec: SweepSpec, todo: list[Chunk], summary: SweepSummary, *,
+            progress: bool, max_in_flight: int | None, after_write) -> None:
+    """Submit ``todo`` with at most ``max_in_flight`` pending; write each result as it lands."""
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    import catalogs
+    import workers as _workers
+
+    if max_in_flight is None:
+        threads = sum(client.nthreads().values())
+        max_in_flight = max(2, 2 * threads)
+    by_key: dict[str, Chunk] = {}
+
+    def submit(chunk: Chunk):
+        by_key[chunk.key] = chunk
+        summary.chunks_submitted += 1
+        return client.submit(
+            _workers.run_chunk, spec.model, spec.resolved_params, chunk.varying(),
+            integration=spec.integration, thresholds=spec.thresholds,
+            continue_along=spec.continue_along, key=chunk.key, retries=TASK_RETRIES,
+            pure=False)
+
+    n0, n1 = spec.shape
+    done_points = sum(c.size for c in plan_chunks(spec)) - sum(c.size for c in todo)
+    counts = np.zeros(len(REGIMES), dtype=np.int64)
+    pending = iter(todo)
+    queue = as_completed([submit(c) for c in itertools.islice(pending, max_in_flight)])
+    bar = tqdm(total=n0 * n1, initial=done_points, unit="pt", desc=spec.name, file=sys.stderr,
+               disable=not progress, dynamic_ncols=True, smoothing=0.05)
+    try:
+        for future in queue:
+            chunk = by_key.pop(future.key)
+            result = future.result()
+            future.release()
+            catalogs.write_chunk(spec.store, spec.name, chunk.index, result)
+            counts += _count_regimes(result.regime)
+            summary.chunks_written += 1
+            summary.points_computed += chunk.size
+            summary.regime_counts = {r: int(n) for r, n in zip(REGIMES, counts, strict=True)}
+            del result
+            bar.update(chunk.size)
+            bar.set_postfix({r: int(n) for r, n in zip(REGIMES, counts, strict=True) if n},
+                            refresh=False)
+            if after_write is not None:
+                after_write(chunk, summary)
+            nxt = next(pending, None)
+            if nxt is not None:
+                queue.add(submit(nxt))
+    except BaseException:
+        for fut in list(queue.futures):
+            fut.cancel()
+        raise
+    finally:
+        bar.close()

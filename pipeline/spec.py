@@ -1,0 +1,586 @@
+"""The sweep spec: a TOML file (or the same as a Python object) that names everything a sweep needs.
+
+A spec is validated completely when it is built: every bad field raises one
+:class:`workers.InputError` (one line, naming the field, showing the value, stating the rule and
+suggesting the fix) before anything is written or submitted.
+
+The TOML form (the first axis is the first dimension of the atlas)::
+
+    [sweep]
+    name = "demo"
+    model = "gear6dof"
+    store = "atlas.zarr"          # relative to the working directory; --store overrides it
+    initial = "fixed"             # or "continuation" (along mesh_frequency)
+
+    [sweep.axes]
+    support_stiffness = { start = 1e8, stop = 1e10, num = 16, spacing = "log" }
+    mesh_frequency = { start = 0.3, stop = 2.5, num = 64 }      # or { values = [...] }
+
+    [sweep.params]                # fixed overrides of the model defaults
+    friction = 0.05
+
+    [sweep.integration]           # workers.Integration and workers.Thresholds fields
+    steps_per_period = 256
+
+    [sweep.chunks]                # points per chunk along each axis
+    support_stiffness = 4
+    mesh_frequency = 16
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from workers import (
+    PARAMETERS,
+    InputError,
+    Integration,
+    Thresholds,
+    parameter_names,
+    resolve_parameters,
+    split_settings,
+)
+
+__all__ = ["Axis", "SweepSpec", "load_spec", "parse_spec", "DEFAULT_CHUNK", "INITIAL_POLICIES"]
+
+#: Default points per chunk along an axis (the whole axis when it is shorter).
+DEFAULT_CHUNK = 16
+#: Initial-state policies: every point from the model's x0/v0, or frequency continuation.
+INITIAL_POLICIES = ("fixed", "continuation")
+#: The axis along which ``initial = "continuation"`` carries the final state to the next point.
+CONTINUATION_AXIS = "mesh_frequency"
+SPACINGS = ("linear", "log")
+
+_NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}\Z")
+_SWEEP_KEYS = ("name", "model", "store", "initial", "axes", "params", "integration", "chunks")
+_RANGE_KEYS = ("start", "stop", "num", "spacing")
+_SPEC_FORMAT = 1  # bump when the canonical content below changes meaning
+# Validate every grid combination (e.g. a contact ratio set by two swept geometry parameters)
+# up to this many points; beyond it, each axis value against the other axis' ends.
+_FULL_CHECK_POINTS = 65536
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _check_keys(where: str, table: Mapping, allowed: Sequence[str]) -> None:
+    for key in table:
+        if key not in allowed:
+            raise InputError(f"{where}: unknown key {key!r}; allowed keys are: "
+                             f"{', '.join(allowed)}")
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One grid axis: a public model parameter and its values.
+
+    Parameters
+    ----------
+    name : str
+        A public parameter of the model (``workers.parameter_names(model)``).
+    values : tuple of float
+        Strictly monotonic, finite values.
+    spacing : {'linear', 'log', 'list'}
+        How the values were given (stored as a coordinate attribute).
+    """
+
+    name: str
+    values: tuple[float, ...]
+    spacing: str = "list"
+
+    def __post_init__(self):
+        if self.spacing not in SPACINGS + ("list",):
+            raise InputError(f"axis {self.name!r}: spacing={self.spacing!r} is not allowed; use "
+                             "'linear', 'log' or give values = [...]")
+        vals = tuple(self.values)
+        if not vals:
+            raise InputError(f"axis {self.name!r} is empty; give num >= 1 or at least one value")
+        for v in vals:
+            if not _is_number(v) or not math.isfinite(v):
+                raise InputError(f"axis {self.name!r}: value {v!r} is not a finite number; give "
+                                 "finite real numbers")
+        arr = np.asarray(vals, dtype=float)
+        steps = np.diff(arr)
+        if arr.size > 1 and not (np.all(steps > 0) or np.all(steps < 0)):
+            raise InputError(f"axis {self.name!r}: values {list(vals)!r} must be strictly "
+                             "increasing or strictly decreasing (no repeats); sort them")
+        object.__setattr__(self, "values", tuple(float(v) for v in arr))
+
+    @property
+    def array(self) -> np.ndarray:
+        """The values as a float64 array."""
+        return np.asarray(self.values, dtype=float)
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    @classmethod
+    def from_table(cls, name: str, table: Any) -> Axis:
+        """Build from ``{start, stop, num, spacing}``, ``{values = [...]}`` or a plain list."""
+        where = f"[sweep.axes] {name}"
+        if isinstance(table, (list, tuple, np.ndarray)):
+            table = {"values": list(table)}
+        if not isinstance(table, Mapping):
+            raise InputError(f"{where} = {table!r} is not a table; write {name} = "
+                             "{ start = ..., stop = ..., num = ... } or { values = [...] }")
+        if "values" in table:
+            if set(table) - {"values", "spacing"}:
+                raise InputError(f"{where}: give either values = [...] or start/stop/num, "
+                                 f"not both (got keys {sorted(table)!r})")
+            values = table["values"]
+            if not isinstance(values, (list, tuple, np.ndarray)):
+                raise InputError(f"{where}: values={values!r} is not a list; write values = "
+                                 "[0.5, 1.0, 1.5]")
+            values = values.tolist() if isinstance(values, np.ndarray) else list(values)
+            ax = cls(name, tuple(values), table.get("spacing", "list"))
+            if ax.spacing == "log" and min(ax.values) <= 0:
+                raise InputError(f"{where}: spacing='log' needs positive values, got "
+                                 f"{min(ax.values)!r}; use positive values or drop spacing")
+            return ax
+        _check_keys(where, table, _RANGE_KEYS + ("values",))
+        missing = [k for k in ("start", "stop", "num") if k not in table]
+        if missing:
+            raise InputError(f"{where}: missing {', '.join(missing)}; write {name} = "
+                             "{ start = ..., stop = ..., num = ... } or { values = [...] }")
+        start, stop, num = table["start"], table["stop"], table["num"]
+        spacing = table.get("spacing", "linear")
+        for key, v in (("start", start), ("stop", stop)):
+            if not _is_number(v) or not math.isfinite(v):
+                raise InputError(f"{where}: {key}={v!r} is not a finite number; give a real "
+                                 "number")
+        if isinstance(num, bool) or not isinstance(num, int):
+            raise InputError(f"{where}: num={num!r} is not an integer; give the number of "
+                             "points, e.g. num = 16")
+        if num == 0:
+            raise InputError(f"{where}: num=0 makes an empty axis; give num >= 1")
+        if num < 1:
+            raise InputError(f"{where}: num={num!r} must be >= 1; give the number of points")
+        if spacing not in SPACINGS:
+            raise InputError(f"{where}: spacing={spacing!r} is not allowed; use 'linear' or "
+                             "'log'")
+        if num > 1 and start == stop:
+            raise InputError(f"{where}: start = stop = {start!r} with num={num!r} repeats one "
+                             "value; use num = 1 or different bounds")
+        if spacing == "log":
+            if not (start > 0 and stop > 0):
+                raise InputError(f"{where}: log spacing needs positive bounds, got start="
+                                 f"{start!r}, stop={stop!r}; use positive bounds or spacing = "
+                                 "'linear'")
+            values = np.geomspace(float(start), float(stop), num)
+        else:
+            values = np.linspace(float(start), float(stop), num)
+        return cls(name, tuple(values.tolist()), spacing)
+
+    def as_table(self) -> dict[str, Any]:
+        """A TOML-able table that rebuilds these exact values (and the spacing label)."""
+        return {"values": list(self.values), "spacing": self.spacing}
+
+
+def _check_store(store: Any) -> str:
+    if not isinstance(store, (str, os.PathLike)) or str(store).strip() == "":
+        raise InputError(f"store={store!r} is not a path; give a directory path such as "
+                         "'atlas.zarr'")
+    path = Path(os.path.abspath(os.fspath(store)))
+    if path.exists() and not path.is_dir():
+        raise InputError(f"store={os.fspath(store)!r} exists and is not a directory; give a new "
+                         "path or an existing zarr store")
+    probe = path
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+        raise InputError(f"store={os.fspath(store)!r} is not writable (no write permission on "
+                         f"{str(probe)!r}); choose a writable location with --store")
+    return str(path)
+
+
+def _sweep_settings(integration: Any, thresholds: Any) -> tuple[Integration, Thresholds]:
+    """Integration and Thresholds from dataclasses or one mixed dict of their fields."""
+    values: dict[str, Any] = {}
+    for where, obj, cls in (("integration", integration, Integration),
+                            ("thresholds", thresholds, Thresholds)):
+        if obj is None:
+            continue
+        if isinstance(obj, cls):
+            obj = obj.as_dict()
+        if not isinstance(obj, Mapping):
+            raise InputError(f"{where}={obj!r} is not a table of settings; give "
+                             f"[sweep.integration] entries or a workers.{cls.__name__}")
+        values.update(obj)
+    leftover, integ, thr = split_settings(values)
+    if leftover:
+        name = next(iter(leftover))
+        raise InputError(f"[sweep.integration]: unknown setting {name!r}; model parameters go "
+                         "in [sweep.params], settings are the fields of workers.Integration and "
+                         "workers.Thresholds")
+    return integ, thr
+
+
+def _emit_toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_emit_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {value!r} as TOML")
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A complete, validated sweep: model, two axes, fixed parameters, settings, chunking, store.
+
+    Parameters
+    ----------
+    name : str
+        Sweep name: a letter then letters, digits, ``_`` or ``-`` (at most 64). It names the
+        group in the store.
+    axes : mapping or sequence
+        Exactly two axes, first = first dimension: a mapping ``parameter -> table`` (tables as
+        in TOML: ``{start, stop, num, spacing}`` or ``{values}``, or a list of values), or a
+        sequence of :class:`Axis`.
+    model : {'gear6dof', 'sdof'}
+    params : mapping, optional
+        Fixed overrides of the model defaults (not swept).
+    integration : workers.Integration or mapping, optional
+        A mapping may mix Integration and Thresholds fields (as ``[sweep.integration]`` does).
+    thresholds : workers.Thresholds or mapping, optional
+    chunks : mapping or (int, int), optional
+        Points per chunk along each axis; default ``min(len(axis), 16)``, and the whole axis along
+        ``mesh_frequency`` under continuation.
+    initial : {'fixed', 'continuation'}
+        'fixed': every point starts from the model's x0/v0. 'continuation': along
+        ``mesh_frequency`` each point starts from its predecessor's final state, so each chunk
+        holds whole frequency rows.
+    store : path
+        The zarr store (a directory), made absolute against the current working directory.
+    text : str, optional
+        The spec's TOML text (stored with the sweep); generated when not given.
+
+    Attributes
+    ----------
+    resolved_params : dict
+        The complete fixed parameter set (defaults updated by ``params``), swept ones excluded.
+    fingerprint : str
+        SHA-256 of the canonical spec content (everything that affects stored values or layout;
+        not the store path, not the text's formatting).
+    """
+
+    name: str
+    axes: Any
+    model: str = "gear6dof"
+    params: Mapping[str, Any] = field(default_factory=dict)
+    integration: Any = None
+    thresholds: Any = None
+    chunks: Any = None
+    initial: str = "fixed"
+    store: Any = "atlas.zarr"
+    text: str | None = field(default=None, compare=False, repr=False)
+    resolved_params: dict = field(init=False, compare=False, repr=False)
+    fingerprint: str = field(init=False, compare=False, repr=False)
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        if not isinstance(self.name, str) or not _NAME_RE.match(self.name):
+            raise InputError(f"name={self.name!r} is not a valid sweep name; use a letter then "
+                             "letters, digits, '_' or '-' (at most 64 characters), e.g. 'demo'")
+        if not isinstance(self.model, str) or self.model not in _models():
+            raise InputError(f"model={self.model!r} is not a model; use one of "
+                             f"{', '.join(_models())}")
+        names = parameter_names(self.model)
+        if self.initial not in INITIAL_POLICIES:
+            raise InputError(f"initial={self.initial!r} is not an initial-state policy; use "
+                             f"{' or '.join(repr(p) for p in INITIAL_POLICIES)}")
+        # fixed parameters
+        if not isinstance(self.params, Mapping):
+            raise InputError(f"params={self.params!r} is not a table of parameter values")
+        params = dict(self.params)
+        resolved = resolve_parameters(self.model, params)
+        # axes
+        axes = self._build_axes(self.axes)
+        seen = set()
+        for ax in axes:
+            if ax.name not in PARAMETERS:
+                raise InputError(f"[sweep.axes]: unknown parameter {ax.name!r}; the parameters "
+                                 f"of model {self.model!r} are: {', '.join(names)}")
+            if ax.name not in names:
+                raise InputError(f"[sweep.axes]: parameter {ax.name!r} does not belong to model "
+                                 f"{self.model!r}; its parameters are: {', '.join(names)}")
+            kind = PARAMETERS[ax.name].kind
+            if kind not in ("float", "int"):
+                raise InputError(f"[sweep.axes]: parameter {ax.name!r} is a {kind} parameter "
+                                 "and cannot be swept; sweep a numeric parameter")
+            if ax.name in seen:
+                raise InputError(f"[sweep.axes]: parameter {ax.name!r} is swept twice; sweep two "
+                                 "different parameters")
+            seen.add(ax.name)
+            if ax.name in params:
+                raise InputError(f"parameter {ax.name!r} is both fixed in [sweep.params] "
+                                 f"({params[ax.name]!r}) and swept in [sweep.axes]; remove one")
+        self._check_values(axes, params)
+        set_(self, "axes", axes)
+        set_(self, "params", {k: resolved[k] for k in params})
+        set_(self, "resolved_params",
+             {k: v for k, v in resolved.items() if k not in {a.name for a in axes}})
+        # settings
+        integ, thr = _sweep_settings(self.integration, self.thresholds)
+        set_(self, "integration", integ)
+        set_(self, "thresholds", thr)
+        # continuation
+        cont = self.initial == "continuation"
+        if cont and CONTINUATION_AXIS not in seen:
+            raise InputError(f"initial='continuation' continues along {CONTINUATION_AXIS!r}, "
+                             f"which is not an axis (axes: {axes[0].name}, {axes[1].name}); "
+                             f"sweep {CONTINUATION_AXIS} or use initial = 'fixed'")
+        set_(self, "chunks", self._build_chunks(self.chunks, axes, cont))
+        set_(self, "store", _check_store(self.store))
+        if self.text is None:
+            set_(self, "text", self.to_toml())
+        set_(self, "fingerprint", hashlib.sha256(self.canonical().encode()).hexdigest())
+
+    # -- construction helpers -------------------------------------------------------------
+    @staticmethod
+    def _build_axes(axes: Any) -> tuple[Axis, Axis]:
+        if isinstance(axes, Mapping):
+            built = [Axis.from_table(str(k), v) for k, v in axes.items()]
+        elif isinstance(axes, (list, tuple)) and all(isinstance(a, Axis) for a in axes):
+            built = list(axes)
+        else:
+            raise InputError(f"axes={axes!r} is not a table of two axes; write [sweep.axes] with "
+                             "two parameters")
+        if len(built) != 2:
+            raise InputError(f"[sweep.axes] has {len(built)} axes "
+                             f"({', '.join(a.name for a in built) or 'none'}); a sweep needs "
+                             "exactly two, e.g. support_stiffness and mesh_frequency")
+        return built[0], built[1]
+
+    def _check_values(self, axes: tuple[Axis, Axis], params: dict) -> None:
+        """Every grid point's parameter set must resolve (values through the model's rules).
+
+        All points are checked up to ``_FULL_CHECK_POINTS``; beyond, every value of each axis
+        against both end values of the other. A failure that the value causes on its own is
+        reported as that axis value's error, otherwise as the point's.
+        """
+        a, b = axes
+
+        def error(overrides: dict) -> str | None:
+            try:
+                resolve_parameters(self.model, {**params, **overrides})
+            except InputError as exc:
+                return str(exc)
+            return None
+
+        if len(a) * len(b) <= _FULL_CHECK_POINTS:
+            pairs = ((x, y) for x in a.values for y in b.values)
+        else:
+            def ends(ax):
+                return sorted({ax.values[0], ax.values[-1]})
+            pairs = [(x, y) for x in a.values for y in ends(b)]
+            pairs += [(x, y) for x in ends(a) for y in b.values]
+        for x, y in pairs:
+            msg = error({a.name: x, b.name: y})
+            if msg is None:
+                continue
+            for ax, v in ((a, x), (b, y)):
+                if error({ax.name: v}) == msg:
+                    raise InputError(f"[sweep.axes] {ax.name}: value {v!r} is invalid: {msg}")
+            raise InputError(f"[sweep.axes] point {a.name}={x!r}, {b.name}={y!r} is invalid: "
+                             f"{msg}")
+
+    @staticmethod
+    def _build_chunks(chunks: Any, axes: tuple[Axis, Axis], cont: bool) -> tuple[int, int]:
+        names = [a.name for a in axes]
+        if chunks is None:
+            given: dict[str, Any] = {}
+        elif isinstance(chunks, Mapping):
+            _check_keys("[sweep.chunks]", chunks, names)
+            given = dict(chunks)
+        elif isinstance(chunks, (list, tuple)) and len(chunks) == 2:
+            given = dict(zip(names, chunks, strict=True))
+        else:
+            raise InputError(f"chunks={chunks!r} is not a table; write [sweep.chunks] with "
+                             f"{names[0]} = N and {names[1]} = M")
+        out = []
+        for ax in axes:
+            n = len(ax)
+            full = cont and ax.name == CONTINUATION_AXIS
+            if ax.name not in given:
+                out.append(n if full else min(n, DEFAULT_CHUNK))
+                continue
+            c = given[ax.name]
+            if isinstance(c, bool) or not isinstance(c, int):
+                raise InputError(f"[sweep.chunks] {ax.name}={c!r} is not an integer; give points "
+                                 "per chunk, e.g. 16")
+            if c < 1:
+                raise InputError(f"[sweep.chunks] {ax.name}={c!r} must be >= 1; give points per "
+                                 "chunk, e.g. 16")
+            if c > n:
+                raise InputError(f"[sweep.chunks] {ax.name}={c!r} is larger than the axis "
+                                 f"({n} points); use at most {n}")
+            if full and c != n:
+                raise InputError(f"[sweep.chunks] {ax.name}={c!r}: with initial = "
+                                 f"'continuation' each chunk must hold whole {ax.name} rows "
+                                 f"({n} points); set it to {n} or remove it")
+            out.append(c)
+        return out[0], out[1]
+
+    # -- derived --------------------------------------------------------------------------
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Grid shape (len(axis 0), len(axis 1))."""
+        return len(self.axes[0]), len(self.axes[1])
+
+    @property
+    def size(self) -> int:
+        """Number of grid points."""
+        return self.shape[0] * self.shape[1]
+
+    @property
+    def axis_names(self) -> tuple[str, str]:
+        return self.axes[0].name, self.axes[1].name
+
+    @property
+    def continuation(self) -> bool:
+        return self.initial == "continuation"
+
+    @property
+    def continue_along(self) -> int | None:
+        """Grid axis index of the continuation (``None`` for fixed initial states)."""
+        return self.axis_names.index(CONTINUATION_AXIS) if self.continuation else None
+
+    @property
+    def chunk_grid(self) -> tuple[int, int]:
+        """Number of chunks along each axis."""
+        return tuple(-(-n // c) for n, c in zip(self.shape, self.chunks, strict=True))
+
+    def canonical(self) -> str:
+        """The canonical content hashed into :attr:`fingerprint` (JSON, sorted keys)."""
+        content = {
+            "format": _SPEC_FORMAT,
+            "name": self.name,
+            "model": self.model,
+            "axes": [[a.name, a.spacing, [repr(v) for v in a.values]] for a in self.axes],
+            "params": self.resolved_params,
+            "integration": self.integration.as_dict(),
+            "thresholds": self.thresholds.as_dict(),
+            "chunks": list(self.chunks),
+            "initial": self.initial,
+        }
+        return json.dumps(content, sort_keys=True, default=repr)
+
+    def with_store(self, store: Any) -> SweepSpec:
+        """The same spec writing to another store."""
+        return _replace(self, store=store)
+
+    def to_toml(self) -> str:
+        """TOML text that :func:`parse_spec` turns back into an equal spec."""
+        lines = ["[sweep]", f"name = {_emit_toml_value(self.name)}",
+                 f"model = {_emit_toml_value(self.model)}",
+                 f"store = {_emit_toml_value(str(self.store))}",
+                 f"initial = {_emit_toml_value(self.initial)}", "", "[sweep.axes]"]
+        for ax in self.axes:
+            lines.append(f"{ax.name} = {{ values = {_emit_toml_value(list(ax.values))}, "
+                         f"spacing = {_emit_toml_value(ax.spacing)} }}")
+        if self.params:
+            lines += ["", "[sweep.params]"]
+            lines += [f"{k} = {_emit_toml_value(v)}" for k, v in self.params.items()]
+        lines += ["", "[sweep.integration]"]
+        lines += [f"{k} = {_emit_toml_value(v)}" for k, v in self.integration.as_dict().items()]
+        lines += [f"{k} = {_emit_toml_value(v)}" for k, v in self.thresholds.as_dict().items()]
+        lines += ["", "[sweep.chunks]"]
+        lines += [f"{a.name} = {c}" for a, c in zip(self.axes, self.chunks, strict=True)]
+        return "\n".join(lines) + "\n"
+
+
+def _models() -> tuple[str, ...]:
+    from workers import MODELS
+
+    return tuple(MODELS)
+
+
+def _replace(spec: SweepSpec, **changes: Any) -> SweepSpec:
+    kw = dict(name=spec.name, axes=list(spec.axes), model=spec.model, params=dict(spec.params),
+              integration=spec.integration, thresholds=spec.thresholds,
+              chunks=tuple(spec.chunks), initial=spec.initial, store=spec.store, text=spec.text)
+    kw.update(changes)
+    return SweepSpec(**kw)
+
+
+def parse_spec(text: str, *, store: Any = None, source: str = "spec") -> SweepSpec:
+    """Parse and validate a TOML sweep spec.
+
+    Parameters
+    ----------
+    text : str
+        The TOML text (see the module docstring for the format).
+    store : path, optional
+        Overrides ``[sweep] store`` (relative paths are relative to the working directory).
+    source : str
+        Where the text came from, for messages.
+
+    Raises
+    ------
+    InputError
+        Malformed TOML or any invalid field, with a one-line message.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        msg = " ".join(str(exc).split())
+        raise InputError(f"{source}: malformed TOML: {msg}; fix the syntax") from None
+    _check_keys(source, data, ("sweep",))
+    sweep = data.get("sweep")
+    if not isinstance(sweep, Mapping):
+        raise InputError(f"{source}: no [sweep] table; start the file with [sweep] and "
+                         "name = ..., model = ..., then [sweep.axes]")
+    _check_keys("[sweep]", sweep, _SWEEP_KEYS)
+    if "name" not in sweep:
+        raise InputError("[sweep]: missing name; add e.g. name = \"demo\"")
+    if "axes" not in sweep:
+        raise InputError("[sweep]: missing [sweep.axes]; give two parameters to sweep")
+    for key in ("params", "integration", "chunks", "axes"):
+        if key in sweep and not isinstance(sweep[key], Mapping):
+            raise InputError(f"[sweep] {key}={sweep[key]!r} is not a table; write [sweep.{key}]")
+    return SweepSpec(
+        name=sweep["name"],
+        axes=sweep["axes"],
+        model=sweep.get("model", "gear6dof"),
+        params=sweep.get("params", {}),
+        integration=sweep.get("integration", {}),
+        chunks=sweep.get("chunks"),
+        initial=sweep.get("initial", "fixed"),
+        store=store if store is not None else sweep.get("store", "atlas.zarr"),
+        text=text,
+    )
+
+
+def load_spec(path: Any, *, store: Any = None) -> SweepSpec:
+    """Read, parse and validate a TOML sweep spec file (see :func:`parse_spec`).
+
+    ``store`` overrides the file's ``store``; either is relative to the working directory.
+    """
+    p = Path(os.fspath(path))
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"spec file {os.fspath(path)!r} does not exist; give the path of a "
+                         "TOML sweep spec such as examples/demo.toml") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise InputError(f"spec file {os.fspath(path)!r} cannot be read "
+                         f"({type(exc).__name__}); give a readable TOML file") from None
+    return parse_spec(text, store=store, source=os.fspath(path))
