@@ -1,0 +1,62 @@
+"""gearatlas catalogs: the regime atlas store (the only module that knows its zarr layout),
+opening and listing sweeps in xarray, decoding the CF regime flags, and the plots.
+
+Writing (used by ``pipeline``): :func:`create_sweep`, :func:`write_chunk`,
+:func:`completed_chunks`, :func:`sweep_lock`. Reading: :func:`open_sweep`, :func:`open_atlas`,
+:func:`list_sweeps`, :func:`sweep_summary` and the regime helpers. Plots return the
+:class:`matplotlib.figure.Figure` and write PNG or SVG when given a path.
+"""
+
+from ._atlas import (
+    frequency_axis,
+    list_sweeps,
+    open_atlas,
+    open_sweep,
+    regime_boundaries,
+    regime_counts,
+    regime_labels,
+    select_line,
+    status_counts,
+    sweep_settings,
+    sweep_summary,
+)
+from ._plots import (
+    REGIME_COLORS,
+    plot_bifurcation,
+    plot_lle_map,
+    plot_period_map,
+    plot_point,
+    plot_regime_map,
+    plot_separation_map,
+)
+from ._schema import NOT_COMPUTED, NOT_COMPUTED_LABEL, SCHEMA_VERSION, VARIABLES
+from ._store import completed_chunks, create_sweep, sweep_lock, write_chunk
+
+__all__ = [
+    "SCHEMA_VERSION",
+    "VARIABLES",
+    "NOT_COMPUTED",
+    "NOT_COMPUTED_LABEL",
+    "create_sweep",
+    "write_chunk",
+    "completed_chunks",
+    "sweep_lock",
+    "open_sweep",
+    "open_atlas",
+    "list_sweeps",
+    "sweep_summary",
+    "sweep_settings",
+    "regime_labels",
+    "regime_counts",
+    "status_counts",
+    "regime_boundaries",
+    "frequency_axis",
+    "select_line",
+    "REGIME_COLORS",
+    "plot_regime_map",
+    "plot_lle_map",
+    "plot_period_map",
+    "plot_separation_map",
+    "plot_bifurcation",
+    "plot_point",
+]

@@ -1,0 +1,334 @@
+"""Reading sweeps: open one or all, list them, summarise, and decode the CF regime flags."""
+
+from __future__ import annotations
+
+import json
+import os
+import warnings
+from typing import Any
+
+import numpy as np
+import xarray as xr
+import zarr
+
+import workers
+from workers import InputError
+
+from . import _schema as S
+from ._store import check_schema, check_store, sweep_group_attrs, sweep_names
+
+__all__ = [
+    "open_sweep",
+    "open_atlas",
+    "list_sweeps",
+    "sweep_summary",
+    "sweep_settings",
+    "regime_labels",
+    "regime_counts",
+    "status_counts",
+    "regime_boundaries",
+    "frequency_axis",
+    "select_line",
+]
+
+
+def open_sweep(store, name: str) -> xr.Dataset:
+    """Open sweep ``name`` of ``store`` as a lazy (dask-backed) :class:`xarray.Dataset`.
+
+    A partly written sweep opens too: its points that are not computed yet read as the fill
+    (``regime == -1``, NaN floats); :func:`list_sweeps` and :func:`sweep_summary` say how many
+    chunks are missing.
+
+    Parameters
+    ----------
+    store : str or path
+        A gearatlas store directory.
+    name : str
+        The sweep (group) name.
+
+    Returns
+    -------
+    xarray.Dataset
+        Grid dims named after the two axis parameters; ``regime`` and ``status`` are int8 codes
+        with CF ``flag_values`` / ``flag_meanings``.
+
+    Raises
+    ------
+    InputError
+        For a missing path, a path that is not a gearatlas store, an unknown sweep (the message
+        lists the sweeps) or a sweep written with another schema_version.
+
+    Examples
+    --------
+    >>> ds = open_sweep("atlas.zarr", "demo")                       # doctest: +SKIP
+    >>> ds.regime.sel(support_stiffness=1e9, method="nearest")      # doctest: +SKIP
+    """
+    path = check_store(store)
+    attrs = sweep_group_attrs(path, name)
+    check_schema(path, name, attrs)
+    return xr.open_zarr(path, group=name, consolidated=False)
+
+
+def open_atlas(store) -> xr.DataTree:
+    """Open the whole store as an :class:`xarray.DataTree`, one child node per sweep.
+
+    Sweeps written with another schema_version are left out with a warning naming them.
+    """
+    path = check_store(store)
+    root = zarr.open_group(path, mode="r", use_consolidated=False)
+    nodes: dict[str, Any] = {"/": xr.Dataset(attrs=dict(root.attrs))}
+    skipped = []
+    for name in sweep_names(path):
+        if sweep_group_attrs(path, name).get("schema_version") != S.SCHEMA_VERSION:
+            skipped.append(name)
+            continue
+        nodes[f"/{name}"] = xr.open_zarr(path, group=name, consolidated=False)
+    if skipped:
+        warnings.warn(f"store {path!r}: sweeps {', '.join(skipped)} were written with another "
+                      f"schema_version (this gearatlas reads {S.SCHEMA_VERSION}) and are left "
+                      "out; rerun their specs with --overwrite", UserWarning, stacklevel=2)
+    return xr.DataTree.from_dict(nodes)
+
+
+def _array_shape(path: str, name: str, var: str) -> tuple[int, ...] | None:
+    try:
+        with open(os.path.join(path, name, var, "zarr.json"), encoding="utf-8") as fh:
+            return tuple(json.load(fh)["shape"])
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def _completion(path: str, name: str) -> tuple[int, int]:
+    group = zarr.open_group(path, path=name, mode="r", use_consolidated=False)
+    done = np.asarray(group[S.DONE_VARIABLE][...])
+    return int((done == 1).sum()), int(done.size)
+
+
+def list_sweeps(store) -> list[dict[str, Any]]:
+    """A table of the sweeps of ``store``, one dict per sweep.
+
+    Keys: ``name``, ``model``, ``axes`` (tuple of names), ``shape`` (tuple), ``chunks_done``,
+    ``chunks_total``, ``completion`` (0..1), ``created`` (UTC ISO string), ``schema_version``
+    and ``note`` ('complete', 'N of M chunks missing', or why the sweep cannot be read).
+    ``pandas.DataFrame(list_sweeps(store))`` makes it a data frame.
+    """
+    path = check_store(store)
+    rows = []
+    for name in sweep_names(path):
+        attrs = sweep_group_attrs(path, name)
+        row = {
+            "name": name,
+            "model": attrs.get("model"),
+            "axes": tuple(attrs.get("axes", ())),
+            "shape": _array_shape(path, name, "regime"),
+            "chunks_done": None,
+            "chunks_total": None,
+            "completion": None,
+            "created": attrs.get("created"),
+            "schema_version": attrs.get("schema_version"),
+        }
+        if attrs.get("schema_version") != S.SCHEMA_VERSION:
+            row["note"] = (f"schema_version {attrs.get('schema_version')!r}, not readable by this "
+                           f"gearatlas (reads {S.SCHEMA_VERSION})")
+        else:
+            try:
+                done, total = _completion(path, name)
+            except (KeyError, FileNotFoundError, ValueError):
+                row["note"] = "incomplete group (creation interrupted?); rerun its spec"
+            else:
+                row.update(chunks_done=done, chunks_total=total,
+                           completion=done / total if total else 1.0)
+                row["note"] = ("complete" if done == total
+                               else f"{total - done} of {total} chunks missing")
+        rows.append(row)
+    return rows
+
+
+def sweep_settings(ds: xr.Dataset) -> dict[str, Any]:
+    """The model, fixed parameters, Integration, Thresholds and continuation of a sweep.
+
+    Rebuilt from the stored attributes, e.g. to rerun one grid point with
+    :func:`workers.run_point` (set the two axis parameters to its coordinates).
+    """
+    a = ds.attrs
+    params = {k[len("param_"):]: (tuple(v) if isinstance(v, list) else v)
+              for k, v in a.items() if k.startswith("param_")}
+    integ = {k[len("integration_"):]: v for k, v in a.items() if k.startswith("integration_")}
+    thr = {k[len("threshold_"):]: v for k, v in a.items() if k.startswith("threshold_")}
+    return {
+        "model": a["model"],
+        "axes": tuple(a["axes"]),
+        "params": params,
+        "integration": workers.Integration(**integ),
+        "thresholds": workers.Thresholds(**thr),
+        "continuation": bool(a.get("continuation", False)),
+    }
+
+
+# --------------------------------------------------------------------------- CF flag decoding
+def _flag_variable(obj, default: str) -> xr.DataArray:
+    if isinstance(obj, xr.Dataset):
+        if default not in obj:
+            raise InputError(f"dataset has no {default!r} variable; open a sweep with "
+                             "catalogs.open_sweep")
+        return obj[default]
+    if isinstance(obj, xr.DataArray):
+        return obj
+    raise InputError(f"{type(obj).__name__} is not an xarray Dataset or DataArray")
+
+
+def _flags(da: xr.DataArray) -> tuple[list[int], list[str]]:
+    values = da.attrs.get("flag_values")
+    meanings = da.attrs.get("flag_meanings")
+    if values is None or meanings is None:
+        raise InputError(f"variable {da.name!r} has no CF flag_values/flag_meanings attributes; "
+                         "give the 'regime' or 'status' variable of a sweep")
+    values = [int(v) for v in np.atleast_1d(values)]
+    meanings = str(meanings).split()
+    if len(values) != len(meanings):
+        raise InputError(f"variable {da.name!r}: {len(values)} flag_values but "
+                         f"{len(meanings)} flag_meanings")
+    return values, meanings
+
+
+def _labels(da: xr.DataArray) -> xr.DataArray:
+    values, meanings = _flags(da)
+    codes = np.asarray(da.values)
+    categories = [*meanings, S.NOT_COMPUTED_LABEL]
+    lut = np.array(categories, dtype=object)
+    index = np.full(codes.shape, len(meanings), dtype=np.intp)
+    for i, v in enumerate(values):
+        index[codes == v] = i
+    out = xr.DataArray(lut[index].astype(str), coords=da.coords, dims=da.dims, name=da.name,
+                       attrs={"categories": categories,
+                              "long_name": da.attrs.get("long_name", da.name)})
+    return out
+
+
+def regime_labels(obj) -> xr.DataArray:
+    """The regime of every point as its name ('periodic', ..., 'not_computed').
+
+    Decoded from the variable's own CF ``flag_values`` / ``flag_meanings``; any code that is
+    not a flag value (the fill -1) becomes ``'not_computed'``. The result's ``categories``
+    attribute lists every possible label in code order, so
+    ``pandas.Categorical(labels.values.ravel(), categories=labels.attrs['categories'])`` is the
+    categorical form.
+
+    Parameters
+    ----------
+    obj : xarray.Dataset or xarray.DataArray
+        A sweep (its ``regime`` is used) or a regime DataArray (any selection of one).
+    """
+    return _labels(_flag_variable(obj, "regime"))
+
+
+def _counts(da: xr.DataArray) -> dict[str, int]:
+    values, meanings = _flags(da)
+    codes = np.asarray(da.values).ravel()
+    out = {m: int((codes == v).sum()) for v, m in zip(values, meanings, strict=True)}
+    out[S.NOT_COMPUTED_LABEL] = int(codes.size - sum(out.values()))
+    return out
+
+
+def regime_counts(obj) -> dict[str, int]:
+    """Number of points per regime name (every regime, then 'not_computed'), in code order."""
+    return _counts(_flag_variable(obj, "regime"))
+
+
+def status_counts(obj) -> dict[str, int]:
+    """Number of points per classification status (then 'not_computed')."""
+    return _counts(_flag_variable(obj, "status"))
+
+
+def regime_boundaries(obj) -> xr.DataArray:
+    """True at the computed cells that have a computed 4-neighbour of another regime.
+
+    Both cells on either side of a boundary are marked. Works on the grid dims of a sweep's
+    ``regime`` (any extra dims are not expected).
+    """
+    da = _flag_variable(obj, "regime")
+    if da.ndim != 2:
+        raise InputError(f"regime_boundaries needs a 2-D regime grid, got dims {da.dims!r}")
+    r = np.asarray(da.values).astype(np.int16)
+    values, _ = _flags(da)
+    ok = np.isin(r, values)
+    edge = np.zeros(r.shape, dtype=bool)
+    for axis in (0, 1):
+        a = np.moveaxis(r, axis, 0)
+        m = np.moveaxis(ok, axis, 0)
+        e = np.moveaxis(edge, axis, 0)  # a view: writes go to edge
+        differ = (a[1:] != a[:-1]) & m[1:] & m[:-1]
+        e[1:] |= differ
+        e[:-1] |= differ
+    return xr.DataArray(edge, coords=da.coords, dims=da.dims, name="regime_boundary",
+                        attrs={"long_name": "cell on a boundary between regimes"})
+
+
+def frequency_axis(ds: xr.Dataset) -> str:
+    """The axis drawn horizontally: 'mesh_frequency' if swept, else the second axis."""
+    axes = tuple(ds.attrs.get("axes", ()))
+    if len(axes) != 2:
+        raise InputError("dataset has no 'axes' attribute of two names; open a sweep with "
+                         "catalogs.open_sweep")
+    return "mesh_frequency" if "mesh_frequency" in axes else axes[1]
+
+
+def select_line(ds: xr.Dataset, value: float, *, axis: str | None = None) -> xr.Dataset:
+    """The grid line of ``ds`` at the ``axis`` value nearest to ``value``.
+
+    ``axis`` defaults to the axis that is not the frequency axis, so the result is a line along
+    the frequency axis (a bifurcation diagram). Nearest is measured in log10 for a log-spaced
+    axis, linearly otherwise; plain ``ds.sel({axis: value}, method="nearest")`` also works.
+    """
+    axes = tuple(ds.attrs.get("axes", ()))
+    if axis is None:
+        fx = frequency_axis(ds)
+        axis = next(a for a in axes if a != fx)
+    if axis not in ds.dims:
+        raise InputError(f"axis={axis!r} is not a grid axis of this sweep; use one of "
+                         f"{', '.join(axes)}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{axis}={value!r} is not a number") from None
+    coord = np.asarray(ds[axis].values, dtype=float)
+    if ds[axis].attrs.get("spacing") == "log" and v > 0:
+        i = int(np.argmin(np.abs(np.log10(coord) - np.log10(v))))
+    else:
+        i = int(np.argmin(np.abs(coord - v)))
+    return ds.isel({axis: i})
+
+
+def sweep_summary(store, name: str) -> dict[str, Any]:
+    """Everything ``gearatlas inspect`` prints about a sweep, as a dict."""
+    ds = open_sweep(store, name)
+    path = check_store(store)
+    done, total = _completion(path, name)
+    axes = []
+    for a in ds.attrs["axes"]:
+        c = ds[a]
+        axes.append({"name": a, "size": int(c.size), "min": float(c.min()),
+                     "max": float(c.max()), "spacing": c.attrs.get("spacing"),
+                     "units": c.attrs.get("units")})
+    regime = ds["regime"].load()
+    settings = sweep_settings(ds)
+    return {
+        "name": name,
+        "model": ds.attrs["model"],
+        "created": ds.attrs.get("created"),
+        "gearatlas_version": ds.attrs.get("gearatlas_version"),
+        "schema_version": ds.attrs.get("schema_version"),
+        "fingerprint": ds.attrs.get("spec_fingerprint"),
+        "axes": axes,
+        "chunk_shape": tuple(ds.attrs["chunk_shape"]),
+        "chunks_done": done,
+        "chunks_total": total,
+        "chunks_missing": total - done,
+        "points_total": int(regime.size),
+        "regime_counts": regime_counts(regime),
+        "status_counts": status_counts(ds["status"].load()),
+        "continuation": settings["continuation"],
+        "params": settings["params"],
+        "integration": settings["integration"].as_dict(),
+        "thresholds": settings["thresholds"].as_dict(),
+    }

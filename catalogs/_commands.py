@@ -1,0 +1,152 @@
+"""The catalogs' subcommands: ``list``, ``inspect`` and ``plot``."""
+
+from __future__ import annotations
+
+import argparse
+
+from workers import InputError
+
+__all__ = ["register", "PLOT_KINDS"]
+
+PLOT_KINDS = ("regime-map", "lle-map", "period-map", "separation-map", "bifurcation")
+
+
+def _fmt(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, (list, tuple)):
+        return ", ".join(_fmt(v) for v in value)
+    return str(value)
+
+
+def _table(rows: list[list[str]], header: list[str]) -> str:
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)).rstrip()]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
+              for r in rows]
+    return "\n".join(lines)
+
+
+def _pick_sweep(store: str, name: str | None) -> str:
+    """``name``, or the only sweep of the store when none is given."""
+    from ._atlas import list_sweeps
+
+    if name is not None:
+        return name
+    names = [r["name"] for r in list_sweeps(store)]
+    if len(names) == 1:
+        return names[0]
+    if not names:
+        raise InputError(f"store {store!r} holds no sweeps yet; run `gearatlas submit SPEC.toml`")
+    raise InputError(f"store {store!r} holds several sweeps ({', '.join(names)}); choose one "
+                     "with --sweep NAME")
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    from ._atlas import list_sweeps
+
+    rows = list_sweeps(args.store)
+    if not rows:
+        print(f"{args.store}: no sweeps yet (run `gearatlas submit SPEC.toml`)")
+        return 0
+    table = []
+    for r in rows:
+        shape = " x ".join(str(n) for n in r["shape"]) if r["shape"] else "?"
+        done = (f"{r['chunks_done']}/{r['chunks_total']}" if r["chunks_total"] is not None
+                else "?")
+        pct = f"{100 * r['completion']:.0f}%" if r["completion"] is not None else "?"
+        table.append([r["name"], str(r["model"]), " x ".join(r["axes"]), shape, done, pct,
+                      str(r["created"]), r["note"]])
+    print(_table(table, ["sweep", "model", "axes", "shape", "chunks", "done", "created (UTC)",
+                         "note"]))
+    return 0
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from ._atlas import sweep_summary
+
+    name = _pick_sweep(args.store, args.sweep)
+    s = sweep_summary(args.store, name)
+    axes = _table([[a["name"], str(a["size"]), _fmt(a["min"]), _fmt(a["max"]),
+                    str(a["spacing"]), str(a["units"])] for a in s["axes"]],
+                  ["name", "size", "min", "max", "spacing", "units"])
+    out = [f"sweep {s['name']!r} in {args.store} (model {s['model']}, created {s['created']}, "
+           f"gearatlas {s['gearatlas_version']}, schema {s['schema_version']})",
+           "", "axes:", "  " + axes.replace("\n", "\n  ")]
+    missing = s["chunks_missing"]
+    plural = "s" if missing > 1 else ""
+    state = "complete" if missing == 0 else (f"{missing} chunk{plural} missing: rerun "
+                                             "`gearatlas submit` on its spec to finish it")
+    out += ["", f"completion: {s['chunks_done']} of {s['chunks_total']} chunks of "
+            f"{' x '.join(str(c) for c in s['chunk_shape'])} points ({state})"]
+    total = s["points_total"]
+    out += ["", "regimes:"]
+    out += [f"  {k:<16}{v:>8}  {100 * v / total:5.1f}%" for k, v in s["regime_counts"].items()]
+    out += ["", "status:"]
+    out += [f"  {k:<16}{v:>8}  {100 * v / total:5.1f}%" for k, v in s["status_counts"].items()]
+    out += ["", f"continuation along the frequency axis: {'yes' if s['continuation'] else 'no'}",
+            "", "fixed parameters:"]
+    out += [f"  {k} = {_fmt(v)}" for k, v in s["params"].items()]
+    out += ["", "integration:"] + [f"  {k} = {_fmt(v)}" for k, v in s["integration"].items()]
+    out += ["", "thresholds:"] + [f"  {k} = {_fmt(v)}" for k, v in s["thresholds"].items()]
+    out += ["", f"spec fingerprint: {s['fingerprint']}"]
+    print("\n".join(out))
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from . import _plots
+    from ._atlas import open_sweep
+
+    if args.at and args.kind != "bifurcation":
+        raise InputError(f"--at {args.at!r} applies only to 'plot bifurcation' (the values of "
+                         f"the held axis); drop it for {args.kind!r}")
+    name = _pick_sweep(args.store, args.sweep)
+    ds = open_sweep(args.store, name)
+    path = args.output or f"{name}-{args.kind}.png"
+    draw = {
+        "regime-map": _plots.plot_regime_map,
+        "lle-map": _plots.plot_lle_map,
+        "period-map": _plots.plot_period_map,
+        "separation-map": _plots.plot_separation_map,
+    }
+    if args.kind == "bifurcation":
+        _plots.plot_bifurcation(ds, at=args.at or None, path=path)
+    else:
+        draw[args.kind](ds, path)
+    print(f"figure written to {path}")
+    return 0
+
+
+def _float(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+
+
+def register(subparsers) -> None:
+    """Add ``list``, ``inspect`` and ``plot`` to the ``gearatlas`` parser."""
+    p = subparsers.add_parser("list", help="the sweeps of a store: axes, size, completion",
+                              description="List the sweeps of a gearatlas zarr store.")
+    p.add_argument("store", metavar="STORE", help="the zarr store directory")
+    p.set_defaults(func=_cmd_list)
+
+    p = subparsers.add_parser("inspect", help="one sweep: axes, completion, regime counts, "
+                              "parameters", description="Summarise one sweep of a store.")
+    p.add_argument("store", metavar="STORE", help="the zarr store directory")
+    p.add_argument("--sweep", metavar="NAME", help="the sweep (optional if the store has one)")
+    p.set_defaults(func=_cmd_inspect)
+
+    p = subparsers.add_parser("plot", help="draw a regime/LLE/period/separation map or a "
+                              "bifurcation diagram of a sweep",
+                              description="Draw one figure of a sweep to PNG or SVG.")
+    p.add_argument("kind", choices=PLOT_KINDS, help="what to draw")
+    p.add_argument("store", metavar="STORE", help="the zarr store directory")
+    p.add_argument("--sweep", metavar="NAME", help="the sweep (optional if the store has one)")
+    p.add_argument("-o", "--output", metavar="FILE",
+                   help="output file, .png or .svg (default NAME-KIND.png)")
+    p.add_argument("--at", type=_float, nargs="+", action="extend", metavar="VALUE",
+                   help="bifurcation: values of the held (non-frequency) axis, one panel each "
+                   "(nearest grid line; default first, middle and last)")
+    p.set_defaults(func=_cmd_plot)

@@ -1,0 +1,451 @@
+"""Plots of a sweep (regime, LLE, period and separation maps, bifurcation diagrams) and of one
+point (time history, phase portrait, Poincare map, spectrum).
+
+Every function builds a :class:`matplotlib.figure.Figure` without pyplot (no global state, no
+display needed: the Agg and SVG canvases draw it), returns it, and writes it to ``path`` (.png or
+.svg) when one is given.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import xarray as xr
+from matplotlib import colormaps
+from matplotlib.colors import BoundaryNorm, ListedColormap, Normalize, TwoSlopeNorm
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+
+from workers import InputError
+
+from . import _schema as S
+from ._atlas import _flags, frequency_axis, select_line
+
+__all__ = [
+    "REGIME_COLORS",
+    "plot_regime_map",
+    "plot_lle_map",
+    "plot_period_map",
+    "plot_separation_map",
+    "plot_bifurcation",
+    "plot_point",
+]
+
+REGIME_COLORS = {
+    "periodic": "#4c72b0",
+    "subharmonic": "#55a868",
+    "quasiperiodic": "#dd8452",
+    "chaotic": "#c44e52",
+    "unbounded": "#222222",
+}
+NOT_COMPUTED_COLOR = "#d9d9d9"
+NO_PERIOD_COLOR = "#f0e6c8"
+FORMATS = (".png", ".svg")
+
+
+# --------------------------------------------------------------------------- helpers
+def _check_path(path) -> str | None:
+    if path is None:
+        return None
+    p = os.fspath(path)
+    ext = os.path.splitext(p)[1].lower()
+    if ext not in FORMATS:
+        raise InputError(f"figure path {p!r} must end in .png or .svg; e.g. regime-map.png")
+    parent = os.path.dirname(os.path.abspath(p))
+    if not os.path.isdir(parent):
+        raise InputError(f"figure path {p!r}: directory {parent!r} does not exist; create it "
+                         "or give another path")
+    return p
+
+
+def _finish(fig: Figure, path) -> Figure:
+    if path is not None:
+        fig.savefig(path, dpi=150)
+    return fig
+
+
+def _regime_color(name: str, i: int) -> str:
+    return REGIME_COLORS.get(name, f"C{i % 10}")
+
+
+def _check_sweep(ds) -> None:
+    if not isinstance(ds, xr.Dataset) or "regime" not in ds or len(ds.attrs.get("axes", ())) != 2:
+        raise InputError("expected a sweep Dataset (from catalogs.open_sweep) with a 'regime' "
+                         f"variable and two 'axes'; got {type(ds).__name__}")
+
+
+def _axes_names(ds) -> tuple[str, str]:
+    x = frequency_axis(ds)
+    y = next(a for a in ds.attrs["axes"] if a != x)
+    return x, y
+
+
+def _label(coord: xr.DataArray) -> str:
+    units = coord.attrs.get("units")
+    return f"{coord.name} [{units}]" if units else str(coord.name)
+
+
+def _is_log(coord: xr.DataArray) -> bool:
+    return coord.attrs.get("spacing") == "log" and bool(np.all(np.asarray(coord) > 0))
+
+
+def _edges(coord: xr.DataArray) -> np.ndarray:
+    """Cell edges around the coordinate values (geometric midpoints on a log axis)."""
+    v = np.asarray(coord.values, dtype=float)
+    log = _is_log(coord)
+    w = np.log10(v) if log else v
+    if w.size == 1:
+        half = 0.05 if log else (0.05 * abs(w[0]) or 0.5)
+        e = np.array([w[0] - half, w[0] + half])
+    else:
+        mid = (w[1:] + w[:-1]) / 2
+        e = np.concatenate([[w[0] - (mid[0] - w[0])], mid, [w[-1] + (w[-1] - mid[-1])]])
+    return 10.0**e if log else e
+
+
+def _setup_grid_axes(ax, ds, x, y) -> None:
+    ax.set_xlabel(_label(ds[x]))
+    ax.set_ylabel(_label(ds[y]))
+    if _is_log(ds[x]):
+        ax.set_xscale("log")
+    if _is_log(ds[y]):
+        ax.set_yscale("log")
+
+
+def _title(ds, what: str, regime: np.ndarray) -> str:
+    name = ds.attrs.get("sweep", "")
+    model = ds.attrs.get("model", "")
+    missing = int((regime == S.NOT_COMPUTED).sum())
+    text = f"{what} of sweep {name!r} ({model})"
+    if missing:
+        text += f"\n{missing} of {regime.size} points not computed yet"
+    return text
+
+
+def _grid(ds, var, x, y) -> np.ndarray:
+    return np.asarray(ds[var].transpose(y, x).values)
+
+
+def _legend(ax, handles, *, title=None, outside=True):
+    if not handles:
+        return None
+    if outside:
+        return ax.legend(handles=handles, title=title, loc="upper left",
+                         bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize="small")
+    return ax.legend(handles=handles, title=title, fontsize="small")
+
+
+def _overlay(ax, xe, ye, regime: np.ndarray, values, meanings) -> list:
+    """Grey cells for points not computed, black for unbounded ones; their legend handles."""
+    handles = []
+    not_computed = ~np.isin(regime, values)
+    if not_computed.any():
+        ax.pcolormesh(xe, ye, np.ma.masked_where(~not_computed, np.ones(regime.shape)),
+                      cmap=ListedColormap([NOT_COMPUTED_COLOR]), vmin=0, vmax=2)
+        handles.append(Patch(facecolor=NOT_COMPUTED_COLOR, edgecolor="0.5",
+                             label="not computed"))
+    if "unbounded" in meanings:
+        code = values[meanings.index("unbounded")]
+        unb = regime == code
+        if unb.any():
+            ax.pcolormesh(xe, ye, np.ma.masked_where(~unb, np.ones(regime.shape)),
+                          cmap=ListedColormap([REGIME_COLORS["unbounded"]]), vmin=0, vmax=2)
+            handles.append(Patch(facecolor=REGIME_COLORS["unbounded"], label="unbounded"))
+    return handles
+
+
+# --------------------------------------------------------------------------- maps
+def plot_regime_map(ds: xr.Dataset, path=None) -> Figure:
+    """The 2-D grid coloured by regime, with a legend of every regime.
+
+    The frequency axis (``mesh_frequency`` if swept) is horizontal; a log-spaced axis is drawn
+    on a log scale; points not computed yet are grey and listed as 'not computed'.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A sweep from :func:`catalogs.open_sweep`.
+    path : str or path, optional
+        Write the figure there (.png or .svg).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    _check_sweep(ds)
+    path = _check_path(path)
+    x, y = _axes_names(ds)
+    values, meanings = _flags(ds["regime"])
+    regime = _grid(ds, "regime", x, y)
+    index = np.full(regime.shape, len(values), dtype=float)
+    for i, v in enumerate(values):
+        index[regime == v] = i
+    colors = [_regime_color(m, i) for i, m in enumerate(meanings)] + [NOT_COMPUTED_COLOR]
+    cmap = ListedColormap(colors)
+    norm = BoundaryNorm(np.arange(-0.5, len(colors) + 0.5), cmap.N)
+    fig = Figure(figsize=(8.0, 4.8), layout="constrained")
+    ax = fig.add_subplot()
+    ax.pcolormesh(_edges(ds[x]), _edges(ds[y]), index, cmap=cmap, norm=norm)
+    _setup_grid_axes(ax, ds, x, y)
+    handles = [Patch(facecolor=c, label=m) for m, c in zip(meanings, colors, strict=False)]
+    if (index == len(values)).any():
+        handles.append(Patch(facecolor=NOT_COMPUTED_COLOR, edgecolor="0.5", label="not computed"))
+    _legend(ax, handles, title="regime")
+    ax.set_title(_title(ds, "regime map", regime))
+    return _finish(fig, path)
+
+
+def _scalar_map(ds, var, *, cmap, norm, label, what, extra_handles=()) -> Figure:
+    x, y = _axes_names(ds)
+    values, meanings = _flags(ds["regime"])
+    regime = _grid(ds, "regime", x, y)
+    data = _grid(ds, var, x, y).astype(float)
+    xe, ye = _edges(ds[x]), _edges(ds[y])
+    fig = Figure(figsize=(8.0, 4.8), layout="constrained")
+    ax = fig.add_subplot()
+    handles = _overlay(ax, xe, ye, regime, values, meanings)
+    shown = np.ma.masked_invalid(np.where(np.isin(regime, values), data, np.nan))
+    mesh = ax.pcolormesh(xe, ye, shown, cmap=cmap, norm=norm)
+    cbar = fig.colorbar(mesh, ax=ax, pad=0.02)
+    cbar.set_label(label)
+    _setup_grid_axes(ax, ds, x, y)
+    _legend(ax, [*handles, *extra_handles], outside=False)
+    ax.set_title(_title(ds, what, regime))
+    return fig, ax, cbar
+
+
+def plot_lle_map(ds: xr.Dataset, path=None) -> Figure:
+    """The largest Lyapunov exponent over the grid, diverging colours centred on zero.
+
+    Positive (chaotic) is red, negative (stable periodic) blue; unbounded points are black and
+    points not computed grey.
+
+    Raises
+    ------
+    InputError
+        When the sweep ran with ``lle = false`` (there is nothing to map).
+    """
+    _check_sweep(ds)
+    path = _check_path(path)
+    if ds.attrs.get("integration_lle") is False:
+        raise InputError(f"sweep {ds.attrs.get('sweep')!r} ran with lle=false, so it has no LLE "
+                         "to map; rerun it with [sweep.integration] lle = true")
+    lle = np.asarray(ds["lle"].values, dtype=float)
+    finite = lle[np.isfinite(lle)]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (-1.0, 1.0)
+    if lo < 0 < hi:
+        norm = TwoSlopeNorm(vmin=lo, vcenter=0.0, vmax=hi)
+    else:
+        span = max(abs(lo), abs(hi), 1e-12)
+        norm = Normalize(vmin=min(lo, -span), vmax=max(hi, span))
+    units = ds["lle"].attrs.get("units", "1")
+    fig, _, _ = _scalar_map(ds, "lle", cmap="RdBu_r", norm=norm,
+                            label=f"lle [{units}] (per unit dimensionless time)",
+                            what="largest Lyapunov exponent")
+    return _finish(fig, path)
+
+
+def plot_separation_map(ds: xr.Dataset, path=None) -> Figure:
+    """The fraction of the sampled time with the teeth separated, 0..1."""
+    _check_sweep(ds)
+    path = _check_path(path)
+    units = ds["separation_fraction"].attrs.get("units", "1")
+    fig, _, _ = _scalar_map(ds, "separation_fraction", cmap="viridis",
+                            norm=Normalize(0.0, 1.0), label=f"separation_fraction [{units}]",
+                            what="tooth separation fraction")
+    return _finish(fig, path)
+
+
+def plot_period_map(ds: xr.Dataset, path=None) -> Figure:
+    """The subharmonic order n of the Poincare section (1 = period-1); cells where no period
+    was found (quasiperiodic, chaotic) are pale and labelled 'no period found'."""
+    _check_sweep(ds)
+    path = _check_path(path)
+    period = np.asarray(ds["period"].values)
+    top = int(max(1, period.max(initial=1)))
+    cmap = colormaps["viridis"].resampled(top)
+    norm = BoundaryNorm(np.arange(0.5, top + 1.5), top)
+    x, y = _axes_names(ds)
+    none = (_grid(ds, "period", x, y) == 0)
+    extra = [Patch(facecolor=NO_PERIOD_COLOR, edgecolor="0.5", label="no period found")] \
+        if none.any() else []
+    masked = ds.assign(period=ds["period"].where(ds["period"] > 0))
+    fig, ax, cbar = _scalar_map(masked, "period", cmap=cmap, norm=norm,
+                                label="period [mesh periods]", what="period map",
+                                extra_handles=extra)
+    if none.any():
+        values, _ = _flags(ds["regime"])
+        regime = _grid(ds, "regime", x, y)
+        cells = none & np.isin(regime, values)
+        ax.pcolormesh(_edges(ds[x]), _edges(ds[y]),
+                      np.ma.masked_where(~cells, np.ones(cells.shape)),
+                      cmap=ListedColormap([NO_PERIOD_COLOR]), vmin=0, vmax=2)
+    ticks = list(range(1, top + 1)) if top <= 16 else list(range(1, top + 1, max(1, top // 8)))
+    cbar.set_ticks(ticks)
+    return _finish(fig, path)
+
+
+# --------------------------------------------------------------------------- bifurcation
+def _default_at(coord: xr.DataArray) -> list[float]:
+    v = np.asarray(coord.values, dtype=float)
+    if v.size <= 3:
+        return list(v)
+    return [float(v[0]), float(v[v.size // 2]), float(v[-1])]
+
+
+def plot_bifurcation(ds: xr.Dataset, at=None, path=None, *, axis: str | None = None) -> Figure:
+    """Bifurcation diagrams: Poincare DTE samples against the frequency axis, coloured by regime.
+
+    One panel per value in ``at`` of the other axis (nearest grid line; in log10 for a log
+    axis), stacked with a shared frequency axis: how the paper shows frequency jumps.
+    Unbounded points are marked x at the top of a panel, points not computed | at the bottom.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A sweep from :func:`catalogs.open_sweep`.
+    at : float or sequence of float, optional
+        Values of the held axis; default its first, middle and last values.
+    path : str or path, optional
+        Write the figure there (.png or .svg).
+    axis : str, optional
+        The axis held fixed; default the one that is not the frequency axis.
+    """
+    _check_sweep(ds)
+    path = _check_path(path)
+    fx = frequency_axis(ds)
+    axes = tuple(ds.attrs["axes"])
+    held = axis or next(a for a in axes if a != fx)
+    if held not in axes:
+        raise InputError(f"axis={held!r} is not a grid axis of this sweep; use one of "
+                         f"{', '.join(axes)}")
+    if held == fx:
+        fx = next(a for a in axes if a != held)
+    if at is None:
+        at = _default_at(ds[held])
+    at = [at] if np.isscalar(at) else list(at)
+    if not at:
+        raise InputError("at=[] is empty; give at least one value of the held axis (--at VALUE)")
+    values, meanings = _flags(ds["regime"])
+    unb_code = values[meanings.index("unbounded")] if "unbounded" in meanings else None
+    n = len(at)
+    fig = Figure(figsize=(8.0, 1.0 + 2.3 * n), layout="constrained")
+    panels = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+    present: set[str] = set()
+    units = ds[held].attrs.get("units", "")
+    for ax, value in zip(panels, at, strict=True):
+        line = select_line(ds, value, axis=held)
+        xv = np.asarray(line[fx].values, dtype=float)
+        pts = np.asarray(line["poincare_dte"].transpose(fx, "poincare").values, dtype=float)
+        reg = np.asarray(line["regime"].values)
+        for code, name in zip(values, meanings, strict=True):
+            if code == unb_code:
+                continue
+            m = reg == code
+            if not m.any():
+                continue
+            xs = np.repeat(xv[m], pts.shape[1])
+            ys = pts[m].ravel()
+            ok = np.isfinite(ys)
+            ax.scatter(xs[ok], ys[ok], s=1.5, color=_regime_color(name, code), linewidths=0,
+                       rasterized=True)
+            present.add(name)
+        if unb_code is not None and (reg == unb_code).any():
+            ax.plot(xv[reg == unb_code], np.full((reg == unb_code).sum(), 0.96), "x",
+                    color=REGIME_COLORS["unbounded"], transform=ax.get_xaxis_transform())
+            present.add("unbounded")
+        nc = ~np.isin(reg, values)
+        if nc.any():
+            ax.plot(xv[nc], np.full(nc.sum(), 0.04), "|", color="0.6",
+                    transform=ax.get_xaxis_transform())
+            present.add(S.NOT_COMPUTED_LABEL)
+        held_value = float(line[held].values)
+        ax.set_title(f"{held} = {held_value:.4g} {units}".rstrip(), fontsize="medium")
+        ax.set_ylabel(_label(ds["poincare_dte"]) if "units" in ds["poincare_dte"].attrs
+                      else "poincare_dte")
+        if _is_log(ds[fx]):
+            ax.set_xscale("log")
+    panels[-1].set_xlabel(_label(ds[fx]))
+    handles = [Line2D([], [], marker="o", linestyle="", color=_regime_color(m, i), label=m)
+               for i, m in enumerate(meanings) if m in present and m != "unbounded"]
+    if "unbounded" in present:
+        handles.append(Line2D([], [], marker="x", linestyle="", color=REGIME_COLORS["unbounded"],
+                              label="unbounded"))
+    if S.NOT_COMPUTED_LABEL in present:
+        handles.append(Line2D([], [], marker="|", linestyle="", color="0.6",
+                              label="not computed"))
+    _legend(panels[0], handles, title="regime")
+    fig.suptitle(f"bifurcation diagram of sweep {ds.attrs.get('sweep', '')!r}: Poincare DTE "
+                 f"vs {fx}")
+    return _finish(fig, path)
+
+
+# --------------------------------------------------------------------------- one point
+def plot_point(result, path=None, *, periods: int = 20) -> Figure:
+    """One point: DTE time history, phase portrait, Poincare map and DTE spectrum.
+
+    Parameters
+    ----------
+    result : workers.PointResult
+        From ``run_point(..., trajectory=True)``.
+    path : str or path, optional
+        Write the figure there (.png or .svg).
+    periods : int
+        Mesh periods of the time history shown (the last ones of the sampled window).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Title: model, mesh frequency, regime, period and LLE.
+
+    Raises
+    ------
+    InputError
+        When ``result`` has no trajectory.
+    """
+    if getattr(result, "time", None) is None or getattr(result, "dte", None) is None:
+        raise InputError("the point result has no trajectory; run it with "
+                         "run_point(..., trajectory=True) (gearatlas point --plot does)")
+    path = _check_path(path)
+    omega = float(result.params["mesh_frequency"])
+    t = np.asarray(result.time)
+    x = np.asarray(result.dte)
+    v = np.asarray(result.dte_velocity)
+    fig = Figure(figsize=(10.0, 7.5), layout="constrained")
+    (a1, a2), (a3, a4) = fig.subplots(2, 2)
+    keep = t >= t[-1] - periods * 2 * math.pi / omega
+    a1.plot(t[keep], x[keep], lw=0.8, color="C0")
+    for b in (-1.0, 1.0):
+        a1.axhline(b, color="0.5", lw=0.6, ls="--")
+    a1.set_xlabel("tau [dimensionless time]")
+    a1.set_ylabel("DTE [half-backlash]")
+    a1.set_title(f"time history (last {periods} mesh periods; dashed: backlash)",
+                 fontsize="medium")
+    a2.plot(x, v, lw=0.4, color="C0")
+    a2.set_xlabel("DTE [half-backlash]")
+    a2.set_ylabel("DTE velocity [half-backlash per unit tau]")
+    a2.set_title("phase portrait", fontsize="medium")
+    a3.scatter(result.poincare_dte, result.poincare_dte_velocity, s=6, color="C3")
+    a3.set_xlabel("DTE [half-backlash]")
+    a3.set_ylabel("DTE velocity [half-backlash per unit tau]")
+    a3.set_title("Poincare map (once per mesh period)", fontsize="medium")
+    order = np.asarray(result.spectrum_order)
+    amp = np.asarray(result.spectrum_amplitude)
+    shown = (order > 0) & (order <= 4.0)
+    a4.semilogy(order[shown], np.maximum(amp[shown], 1e-12), lw=0.8, color="C0")
+    lines = np.isfinite(result.line_order) & (np.asarray(result.line_order) > 0)
+    a4.plot(np.asarray(result.line_order)[lines], np.asarray(result.line_amplitude)[lines], "o",
+            color="C3", ms=4, label="dominant lines")
+    a4.set_xlabel("frequency [multiples of the mesh frequency]")
+    a4.set_ylabel("DTE amplitude [half-backlash]")
+    a4.set_title("DTE spectrum", fontsize="medium")
+    if lines.any():
+        a4.legend(fontsize="small")
+    period = f"period {result.period}" if result.period else "no period"
+    lle = f"LLE {result.lle:.3g}" if math.isfinite(result.lle) else "LLE n/a"
+    fig.suptitle(f"{result.model}, mesh_frequency {omega:g}: {result.regime} ({period}, {lle}; "
+                 f"status {result.status})")
+    return _finish(fig, path)

@@ -1,0 +1,573 @@
+"""Writing sweeps: create a sweep's group, write one chunk's region, completion markers, locks.
+
+The layout itself is defined in :mod:`catalogs._schema`; this module only applies it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import importlib.metadata
+import json
+import os
+import socket
+import time
+import warnings
+from datetime import UTC, datetime
+from typing import Any
+
+import dask.array as da
+import numpy as np
+import xarray as xr
+import zarr
+
+import workers
+from workers import InputError
+
+from . import _schema as S
+
+__all__ = ["create_sweep", "write_chunk", "completed_chunks", "sweep_lock"]
+
+
+# --------------------------------------------------------------------------- store checks
+def _path(store) -> str:
+    if not isinstance(store, (str, os.PathLike)):
+        raise InputError(f"store={store!r} is not a path; give the directory of a zarr store")
+    path = os.fspath(store)
+    if not path:
+        raise InputError("store='' is empty; give the directory of a zarr store")
+    return os.path.normpath(path)
+
+
+def _root_marker(path: str) -> dict | None:
+    """The root group's attributes, or None when there is no zarr group at ``path``."""
+    meta = os.path.join(path, "zarr.json")
+    if not os.path.isfile(meta):
+        return None
+    try:
+        with open(meta, encoding="utf-8") as fh:
+            doc = json.load(fh)
+    except (OSError, ValueError):
+        return None
+    if doc.get("node_type") != "group":
+        return None
+    return doc.get("attributes", {})
+
+
+def check_store(store) -> str:
+    """The normalised path of an existing gearatlas store; InputError otherwise."""
+    path = _path(store)
+    if not os.path.exists(path):
+        raise InputError(f"store {path!r} does not exist; give the directory of a gearatlas "
+                         "store (the 'store' of a sweep spec, written by `gearatlas submit`)")
+    if not os.path.isdir(path):
+        raise InputError(f"store {path!r} is a file, not a zarr store directory; give the "
+                         "directory that `gearatlas submit` wrote")
+    attrs = _root_marker(path)
+    if attrs is None:
+        raise InputError(f"store {path!r} is not a zarr (v3) store (no group zarr.json at its "
+                         "root); give the directory that `gearatlas submit` wrote")
+    if S.STORE_MARKER not in attrs:
+        raise InputError(f"store {path!r} is a zarr store but not a gearatlas store (no "
+                         f"{S.STORE_MARKER!r} attribute); write sweeps into a new store path")
+    return path
+
+
+def sweep_names(path: str) -> list[str]:
+    """Names of the sweep groups of the store at ``path`` (sorted)."""
+    out = []
+    for entry in sorted(os.listdir(path)):
+        attrs = _root_marker(os.path.join(path, entry))
+        if attrs is not None and "spec_fingerprint" in attrs:
+            out.append(entry)
+    return out
+
+
+def sweep_group_attrs(path: str, name: str) -> dict:
+    """Attributes of sweep ``name`` (a checked store path); InputError naming the sweeps."""
+    S.check_name(name)
+    attrs = _root_marker(os.path.join(path, name))
+    if attrs is None or "spec_fingerprint" not in attrs:
+        names = sweep_names(path)
+        have = (f"its sweeps are: {', '.join(names)}" if names
+                else "it holds no sweeps yet (run `gearatlas submit SPEC.toml`)")
+        raise InputError(f"sweep {name!r} is not in store {path!r}; {have}")
+    return attrs
+
+
+def check_schema(path: str, name: str, attrs: dict) -> None:
+    version = attrs.get("schema_version")
+    if version != S.SCHEMA_VERSION:
+        raise InputError(
+            f"sweep {name!r} in store {path!r} has schema_version={version!r} but this gearatlas "
+            f"({_package_version()}) reads schema_version={S.SCHEMA_VERSION}; rerun its spec with "
+            f"`gearatlas submit SPEC --overwrite` or open it with gearatlas "
+            f"{attrs.get('gearatlas_version', '(the version that wrote it)')}")
+
+
+def _package_version() -> str:
+    try:
+        return importlib.metadata.version("gearatlas")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def _reconsolidate(path: str) -> None:
+    """Refresh the root's consolidated metadata, so that a plain ``xarray.open_zarr(store,
+    group=NAME)`` opens every sweep without a warning. Region writes never change metadata,
+    so this is needed only when a sweep group is created or deleted."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # 'consolidated metadata is not in the v3 spec'
+        zarr.consolidate_metadata(path)
+
+
+# --------------------------------------------------------------------------- locks
+def _lock_path(path: str, name: str | None) -> str:
+    # Next to the store, not inside it: zarr warns about foreign files within a hierarchy.
+    return f"{path}.{name}.lock" if name else f"{path}.lock"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:  # a zombie (exited, not yet reaped) is dead for our purpose
+        with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True
+
+
+def _read_lock(lockfile: str) -> dict | None:
+    try:
+        with open(lockfile, encoding="utf-8") as fh:
+            return json.loads(fh.read())
+    except FileNotFoundError:
+        return {}
+    except (OSError, ValueError):
+        return None  # being written, or garbage
+
+
+def _holder_dead(holder: dict | None, lockfile: str) -> bool:
+    if holder is None:  # unreadable: stale only once it is clearly not being written
+        try:
+            return time.time() - os.path.getmtime(lockfile) > 10.0
+        except OSError:
+            return True
+    if holder.get("host") != socket.gethostname():
+        return False  # cannot tell from here
+    pid = holder.get("pid")
+    return not (isinstance(pid, int) and _pid_alive(pid))
+
+
+def _acquire(lockfile: str, describe, *, wait: float = 0.0) -> str:
+    """Create ``lockfile`` exclusively; take over a stale one; returns our token."""
+    token = json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
+                        "since": datetime.now(UTC).isoformat(timespec="seconds"),
+                        "nonce": os.urandom(8).hex()})
+    deadline = time.monotonic() + wait
+    while True:
+        try:
+            fd = os.open(lockfile, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            pass
+        except OSError as exc:
+            if exc.errno in (errno.ENOENT, errno.EACCES, errno.EROFS):
+                raise InputError(f"cannot create the lock file {lockfile!r} ({exc.strerror}); "
+                                 "make sure the store's directory exists and is writable") from None
+            raise
+        else:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(token)
+            return token
+        holder = _read_lock(lockfile)
+        if holder == {}:  # vanished meanwhile: try again
+            continue
+        if _holder_dead(holder, lockfile):
+            _break_stale(lockfile, holder)
+            continue
+        if time.monotonic() < deadline:
+            time.sleep(0.05)
+            continue
+        raise InputError(describe(holder or {}))
+
+
+def _break_stale(lockfile: str, holder: dict | None) -> None:
+    """Move a stale lock aside; if a live process re-took it meanwhile, put that one back."""
+    aside = f"{lockfile}.stale.{os.getpid()}.{os.urandom(4).hex()}"
+    try:
+        os.rename(lockfile, aside)
+    except FileNotFoundError:
+        return
+    if _read_lock(aside) != holder and holder is not None:
+        with contextlib.suppress(OSError):
+            os.link(aside, lockfile)  # fails if someone else has it now: fine either way
+    with contextlib.suppress(OSError):
+        os.unlink(aside)
+
+
+def _release(lockfile: str, token: str) -> None:
+    try:
+        with open(lockfile, encoding="utf-8") as fh:
+            if fh.read() != token:
+                return  # not ours any more (taken over as stale): leave it
+        os.unlink(lockfile)
+    except FileNotFoundError:
+        pass
+
+
+@contextlib.contextmanager
+def sweep_lock(store, name: str):
+    """Hold the exclusive write lock of sweep ``name`` in ``store``.
+
+    The lock is the file ``STORE.NAME.lock`` next to the store, created with
+    ``O_CREAT | O_EXCL`` and holding the pid and host name of its owner. A lock whose pid is
+    dead on this host is stale and taken over; a lock held by a live process (or by any
+    process on another host) raises.
+
+    Parameters
+    ----------
+    store : str or path
+        The store directory (it need not exist yet; its parent must).
+    name : str
+        The sweep name.
+
+    Raises
+    ------
+    InputError
+        ``sweep 'x' in 'store' is being written by pid N on host H; ...``
+
+    Examples
+    --------
+    >>> with sweep_lock("atlas.zarr", "demo"):      # doctest: +SKIP
+    ...     create_sweep("atlas.zarr", "demo", ...)
+    """
+    path = _path(store)
+    S.check_name(name)
+    lockfile = _lock_path(path, name)
+
+    def describe(holder):
+        return (f"sweep {name!r} in {path!r} is being written by pid {holder.get('pid', '?')} "
+                f"on host {holder.get('host', '?')}; wait for it to finish, or if that process "
+                f"is gone, delete {lockfile!r} and rerun")
+
+    token = _acquire(lockfile, describe)
+    try:
+        yield lockfile
+    finally:
+        _release(lockfile, token)
+
+
+@contextlib.contextmanager
+def _store_lock(path: str):
+    """Short exclusive lock for creating/deleting groups and reconsolidating the root."""
+    lockfile = _lock_path(path, None)
+
+    def describe(holder):
+        return (f"store {path!r} is being modified by pid {holder.get('pid', '?')} on host "
+                f"{holder.get('host', '?')}; retry in a moment, or delete {lockfile!r} if that "
+                "process is gone")
+
+    token = _acquire(lockfile, describe, wait=30.0)
+    try:
+        yield
+    finally:
+        _release(lockfile, token)
+
+
+# --------------------------------------------------------------------------- creation
+def _check_axes(model: str, axes: dict, spacing: dict, chunks) -> tuple[dict, tuple[int, int]]:
+    if not isinstance(axes, dict) or len(axes) != 2:
+        raise InputError(f"axes={list(axes) if isinstance(axes, dict) else axes!r} must name "
+                         "exactly two parameters (a 2-D grid)")
+    scalars = [n for n in workers.parameter_names(model)
+               if workers.PARAMETERS[n].kind in ("float", "int")]
+    out = {}
+    for name, values in axes.items():
+        if name not in scalars:
+            raise InputError(f"axis {name!r} is not a scalar parameter of model {model!r}; use "
+                             f"one of {', '.join(scalars)}")
+        v = np.asarray(values, dtype=float)
+        if v.ndim != 1 or v.size == 0 or not np.all(np.isfinite(v)):
+            raise InputError(f"axis {name!r} values {values!r} must be a non-empty 1-D array of "
+                             "finite numbers")
+        d = np.diff(v)
+        if v.size > 1 and not (np.all(d > 0) or np.all(d < 0)):
+            raise InputError(f"axis {name!r} values must be strictly increasing or decreasing "
+                             "(sorted, no repeats) so that .sel(method='nearest') works; sort "
+                             "the list")
+        sp = spacing.get(name) if isinstance(spacing, dict) else None
+        if sp not in S.SPACINGS:
+            raise InputError(f"spacing of axis {name!r} = {sp!r} is not one of "
+                             f"{', '.join(S.SPACINGS)}")
+        if sp == "log" and not np.all(v > 0):
+            raise InputError(f"axis {name!r} has log spacing but values <= 0; use linear spacing")
+        out[name] = v
+    try:
+        c = tuple(int(x) for x in chunks)
+        ok = len(c) == 2 and all(x >= 1 for x in c) and all(
+            float(x) == int(x) for x in chunks)
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise InputError(f"chunks={chunks!r} must be two positive integers (points per chunk "
+                         "along each axis)")
+    return out, c
+
+
+def _attr_value(v: Any) -> Any:
+    if isinstance(v, tuple):
+        return [_attr_value(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def _template(name, axes, spacing, chunks, model, params, integration, thresholds,
+              continuation, spec_text, fingerprint):
+    dims = tuple(axes)
+    shape = tuple(len(v) for v in axes.values())
+    extra = S.extra_dim_sizes(model, integration)
+    coords = {}
+    for d, v in axes.items():
+        info = workers.PARAMETERS[d]
+        coords[d] = xr.Variable((d,), v, {"units": info.unit, "long_name": info.description,
+                                          "spacing": spacing[d]})
+    for d, n in extra.items():
+        attrs = {"long_name": S.EXTRA_DIM_LONG_NAMES[d]}
+        if d == "state":
+            attrs["state_components"] = S.state_components(model)
+        coords[d] = xr.Variable((d,), np.arange(n, dtype=np.int32), attrs)
+    data_vars, encoding = {}, {}
+    for vname, spec in S.VARIABLES.items():
+        vdims = dims + ((spec.extra_dim,) if spec.extra_dim else ())
+        vshape = shape + ((extra[spec.extra_dim],) if spec.extra_dim else ())
+        zchunks = tuple(chunks) + ((extra[spec.extra_dim],) if spec.extra_dim else ())
+        data = da.full(vshape, spec.fill_value, dtype=spec.dtype, chunks=vshape)
+        data_vars[vname] = xr.Variable(vdims, data, S.variable_attrs(vname, model))
+        encoding[vname] = {"chunks": zchunks, "fill_value": spec.fill_value}
+    grid = S.chunk_grid(shape, chunks)
+    data_vars[S.DONE_VARIABLE] = xr.Variable(
+        S.CHUNK_DIMS, da.zeros(grid, dtype="int8", chunks=grid),
+        {"long_name": "1 once the pipeline chunk's data are written, 0 before",
+         "flag_values": [0, 1], "flag_meanings": "pending done"})
+    encoding[S.DONE_VARIABLE] = {"chunks": (1, 1), "fill_value": 0}
+    attrs = {
+        "title": f"gearatlas regime atlas sweep {name!r}",
+        "Conventions": "CF-1.10",
+        "schema_version": S.SCHEMA_VERSION,
+        "sweep": name,
+        "model": model,
+        "axes": list(dims),
+        "chunk_shape": list(chunks),
+        "continuation": bool(continuation),
+    }
+    attrs.update({f"param_{k}": _attr_value(v) for k, v in params.items() if k not in axes})
+    attrs.update({f"integration_{k}": _attr_value(v) for k, v in integration.as_dict().items()})
+    attrs.update({f"threshold_{k}": _attr_value(v) for k, v in thresholds.as_dict().items()})
+    attrs.update({
+        "spec_text": spec_text,
+        "spec_fingerprint": fingerprint,
+        "gearatlas_version": _package_version(),
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+    })
+    return xr.Dataset(data_vars, coords, attrs), encoding
+
+
+def _ensure_root(path: str) -> None:
+    if os.path.exists(path):
+        if not os.path.isdir(path):
+            raise InputError(f"store {path!r} is a file; give a directory path for the store")
+        attrs = _root_marker(path)
+        if attrs is None and os.listdir(path):
+            raise InputError(f"store {path!r} is a non-empty directory that is not a zarr "
+                             "store; give a new path for the store")
+        if attrs is not None:
+            if S.STORE_MARKER not in attrs:
+                raise InputError(f"store {path!r} is a zarr store but not a gearatlas store; "
+                                 "give a new path for the store")
+            return
+    elif not os.path.isdir(os.path.dirname(os.path.abspath(path))):
+        raise InputError(f"store {path!r}: its parent directory does not exist; create it "
+                         "first or give another store path")
+    zarr.open_group(path, mode="a", zarr_format=3,
+                    attributes={S.STORE_MARKER: "gearatlas regime atlas",
+                                "schema_version": S.SCHEMA_VERSION})
+
+
+def _is_array(path: str) -> bool:
+    try:
+        with open(os.path.join(path, "zarr.json"), encoding="utf-8") as fh:
+            return json.load(fh).get("node_type") == "array"
+    except (OSError, ValueError):
+        return False
+
+
+def _complete(path: str, name: str) -> bool:
+    """Whether every array of the sweep group exists (its creation was not interrupted)."""
+    return all(_is_array(os.path.join(path, name, v)) for v in (*S.VARIABLES, S.DONE_VARIABLE))
+
+
+def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict[str, str],
+                 chunks: tuple[int, int], model: str, params: dict,
+                 integration: workers.Integration, thresholds: workers.Thresholds,
+                 continuation: bool, spec_text: str, fingerprint: str,
+                 overwrite: bool = False) -> None:
+    """Create sweep ``name`` in ``store``: its group, fill values and metadata, nothing computed.
+
+    Parameters
+    ----------
+    store : str or path
+        Store directory; created (with its root group) when missing.
+    name : str
+        Sweep name, the group name.
+    axes : dict of str to 1-D array
+        The two grid axes, in dimension order (first = first dim); strictly monotonic.
+    spacing : dict of str to {'linear', 'log', 'list'}
+        How each axis was generated (drives log axes in plots).
+    chunks : (int, int)
+        Points per pipeline chunk along each axis = the zarr chunk shape.
+    model : {'gear6dof', 'sdof'}
+    params : dict
+        Fixed parameter overrides (resolved and validated here; all values are stored).
+    integration, thresholds : Integration, Thresholds
+    continuation : bool
+        Whether points continue from their predecessor along the frequency axis.
+    spec_text, fingerprint : str
+        The sweep spec's text and a fingerprint of everything that determines the results.
+    overwrite : bool
+        Delete and recreate an existing sweep of a different fingerprint.
+
+    Raises
+    ------
+    InputError
+        For bad arguments, a store path that is not a gearatlas store, or an existing sweep
+        ``name`` with another fingerprint when ``overwrite`` is false.
+
+    Notes
+    -----
+    An existing sweep with the same fingerprint is left as is (resume): its completed chunks
+    stay and :func:`completed_chunks` reports them.
+    """
+    path = _path(store)
+    S.check_name(name)
+    if model not in workers.MODELS:
+        raise InputError(f"model={model!r} is not a model; use one of {', '.join(workers.MODELS)}")
+    if not isinstance(integration, workers.Integration):
+        raise InputError(f"integration={integration!r} must be a workers.Integration")
+    if not isinstance(thresholds, workers.Thresholds):
+        raise InputError(f"thresholds={thresholds!r} must be a workers.Thresholds")
+    if not isinstance(fingerprint, str) or not fingerprint:
+        raise InputError(f"fingerprint={fingerprint!r} must be a non-empty string")
+    if not isinstance(spec_text, str):
+        raise InputError(f"spec_text={spec_text!r} must be a string (the spec's TOML text)")
+    axes, chunks = _check_axes(model, axes, spacing, chunks)
+    fixed = {k: v for k, v in (params or {}).items() if k not in axes}
+    resolved = workers.resolve_parameters(model, fixed)
+    ds, encoding = _template(name, axes, spacing, chunks, model, resolved, integration,
+                             thresholds, continuation, spec_text, fingerprint)
+    _ensure_root(path)
+    with _store_lock(path):
+        existing = _root_marker(os.path.join(path, name))
+        if existing is not None:
+            same = (existing.get("spec_fingerprint") == fingerprint
+                    and existing.get("schema_version") == S.SCHEMA_VERSION)
+            if same and _complete(path, name):
+                return
+            if not same and not overwrite:
+                raise InputError(
+                    f"sweep {name!r} already exists in store {path!r} with a different spec "
+                    f"(fingerprint {existing.get('spec_fingerprint')!r}, this spec "
+                    f"{fingerprint!r}); use --overwrite to replace it or choose another "
+                    "sweep name")
+            root = zarr.open_group(path, mode="r+", use_consolidated=False)
+            del root[name]
+        ds.to_zarr(path, group=name, mode="w", compute=False, zarr_format=3,
+                   consolidated=False, encoding=encoding)
+        _reconsolidate(path)
+
+
+# --------------------------------------------------------------------------- writing
+def _open_group(store, name: str, mode: str):
+    path = check_store(store)
+    attrs = sweep_group_attrs(path, name)
+    check_schema(path, name, attrs)
+    return path, zarr.open_group(path, path=name, mode=mode, use_consolidated=False)
+
+
+def _grid(group) -> tuple[tuple[int, int], tuple[int, int]]:
+    shape = tuple(group["regime"].shape)
+    chunks = tuple(int(c) for c in group.attrs["chunk_shape"])
+    return shape, chunks
+
+
+def write_chunk(store, name: str, chunk_index: tuple[int, int], result) -> None:
+    """Write one pipeline chunk's results into its region, then mark it done.
+
+    Parameters
+    ----------
+    store : str or path
+    name : str
+        The sweep, created by :func:`create_sweep`.
+    chunk_index : (int, int)
+        Position of the chunk in the chunk grid (row, column).
+    result : workers.ChunkResult
+        What :func:`workers.run_chunk` returned for that chunk's points.
+
+    Raises
+    ------
+    InputError
+        For an unknown sweep, a chunk index outside the grid or a result whose variables,
+        shapes or dtypes do not match the chunk; nothing is written then.
+
+    Notes
+    -----
+    The region is exactly one zarr chunk of every variable, so concurrent writers of other
+    chunks never touch the same object. ``chunk_done`` is set only after every variable's
+    write returned, so an interrupted write leaves the chunk pending (it is recomputed).
+    """
+    path, group = _open_group(store, name, "r+")
+    shape, chunks = _grid(group)
+    grid = S.chunk_grid(shape, chunks)
+    try:
+        index = tuple(int(i) for i in chunk_index)
+        ok = len(index) == 2 and all(0 <= i < n for i, n in zip(index, grid, strict=True))
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise InputError(f"chunk_index={chunk_index!r} is outside the chunk grid {grid!r} of "
+                         f"sweep {name!r}; give (row, col) with 0 <= row < {grid[0]}, "
+                         f"0 <= col < {grid[1]}")
+    slices = S.chunk_slices(shape, chunks, index)
+    block = tuple(s.stop - s.start for s in slices)
+    variables = result.variables() if hasattr(result, "variables") else dict(result)
+    if set(variables) != set(S.VARIABLES):
+        missing = sorted(set(S.VARIABLES) - set(variables))
+        extra = sorted(set(variables) - set(S.VARIABLES))
+        raise InputError(f"result for chunk {index!r} of sweep {name!r} has missing variables "
+                         f"{missing!r} and unknown ones {extra!r}; pass a workers.ChunkResult")
+    arrays = {}
+    for vname, spec in S.VARIABLES.items():
+        arr = np.asarray(variables[vname])
+        want = block + ((group[vname].shape[-1],) if spec.extra_dim else ())
+        if arr.shape != want:
+            raise InputError(f"variable {vname!r} of the result for chunk {index!r} of sweep "
+                             f"{name!r} has shape {arr.shape!r}, the chunk needs {want!r}; run "
+                             "the chunk's own points with the sweep's integration settings")
+        if not np.can_cast(arr.dtype, spec.dtype, casting="same_kind"):
+            raise InputError(f"variable {vname!r} of the result for chunk {index!r} has dtype "
+                             f"{arr.dtype.name!r}, which does not fit the stored {spec.dtype!r}")
+        arrays[vname] = arr.astype(spec.dtype, copy=False)
+    for vname, arr in arrays.items():
+        group[vname][slices] = arr
+    group[S.DONE_VARIABLE][index] = 1
+
+
+def completed_chunks(store, name: str) -> set[tuple[int, int]]:
+    """The (row, col) indices of the chunks of sweep ``name`` whose data are written."""
+    _, group = _open_group(store, name, "r")
+    done = np.asarray(group[S.DONE_VARIABLE][...])
+    return {(int(i), int(j)) for i, j in np.argwhere(done == 1)}

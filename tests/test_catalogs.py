@@ -1,0 +1,452 @@
+"""The regime atlas store: schema, round trip against the kernel, resume, locks, reading, errors."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import os
+import shutil
+import subprocess
+import sys
+import warnings
+from datetime import datetime
+
+import dask.array
+import numpy as np
+import pytest
+import xarray as xr
+import zarr
+
+import catalogs
+import workers
+from workers import InputError, Integration, Thresholds
+
+MODEL = "sdof"
+INTEG = Integration(steps_per_period=64, transient_periods=60, sample_periods=32, max_period=8,
+                    spectrum_samples_per_period=16)
+THR = Thresholds()
+PARAMS = {"mesh_damping": 0.03}
+AXES = {"load": np.geomspace(0.02, 0.3, 4), "mesh_frequency": np.linspace(0.4, 2.2, 10)}
+SPACING = {"load": "log", "mesh_frequency": "linear"}
+CHUNKS = (2, 4)  # chunk grid 2 x 3; the last column of chunks is 2 wide
+WRITTEN = [(0, 0), (0, 2), (1, 1)]
+REGIME_NAMES = "periodic subharmonic quasiperiodic chaotic unbounded"
+
+
+def _create(store, name="rt", *, fingerprint="fp-1", overwrite=False, integration=INTEG,
+            axes=AXES, spacing=SPACING, chunks=CHUNKS, continuation=True, **kw):
+    args = dict(axes=axes, spacing=spacing, chunks=chunks, model=MODEL, params=PARAMS,
+                integration=integration, thresholds=THR, continuation=continuation,
+                spec_text="[sweep]\nname = 'rt'\n", fingerprint=fingerprint)
+    args.update(kw)
+    catalogs.create_sweep(store, name, overwrite=overwrite, **args)
+
+
+def _run(index, axes=AXES, chunks=CHUNKS):
+    """What the pipeline computes for chunk ``index``: the kernel on that chunk's points."""
+    (n0, n1), (c0, c1) = (len(v) for v in axes.values()), chunks
+    i, j = index
+    a0 = list(axes.values())[0][i * c0:min((i + 1) * c0, n0)]
+    a1 = list(axes.values())[1][j * c1:min((j + 1) * c1, n1)]
+    g0, g1 = np.meshgrid(a0, a1, indexing="ij")
+    names = list(axes)
+    return workers.run_chunk(MODEL, PARAMS, {names[0]: g0, names[1]: g1}, integration=INTEG,
+                             thresholds=THR, continue_along=1)
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    """A 4 x 10 sdof sweep with 3 of its 6 chunks written; returns (store, {index: result})."""
+    store = str(tmp_path_factory.mktemp("atlas") / "atlas.zarr")
+    results = {}
+    with catalogs.sweep_lock(store, "rt"):
+        _create(store)
+        for index in WRITTEN:
+            results[index] = _run(index)
+            catalogs.write_chunk(store, "rt", index, results[index])
+    return store, results
+
+
+def _chunk_region(index):
+    (c0, c1), (i, j) = CHUNKS, index
+    return {"load": slice(i * c0, (i + 1) * c0), "mesh_frequency": slice(j * c1, (j + 1) * c1)}
+
+
+# --------------------------------------------------------------------------- round trip
+def test_round_trip_equals_kernel_chunk_by_chunk(sweep):
+    store, results = sweep
+    ds = catalogs.open_sweep(store, "rt")
+    assert isinstance(ds["regime"].data, dask.array.Array)  # lazy
+    for index, res in results.items():
+        block = ds.isel(_chunk_region(index)).load()
+        for name, expected in res.variables().items():
+            got = block[name].values
+            assert got.dtype == expected.dtype, name
+            np.testing.assert_array_equal(got, expected, err_msg=f"{name} of chunk {index}")
+
+
+def test_unwritten_chunks_read_as_fill(sweep):
+    store, _ = sweep
+    ds = catalogs.open_sweep(store, "rt").load()
+    written = np.zeros((4, 10), dtype=bool)
+    for index in WRITTEN:
+        r = _chunk_region(index)
+        written[r["load"], r["mesh_frequency"]] = True
+    for name in ("regime", "status", "period", "transient_periods_used"):
+        assert (ds[name].values[~written] == -1).all(), name
+        assert (ds[name].values[written] != -1).all(), name
+    for name in ("lle", "dte_rms", "separation_fraction", "poincare_dte", "final_state"):
+        assert np.isnan(ds[name].values[~written]).all(), name
+    assert np.isfinite(ds["dte_rms"].values[written]).all()
+
+
+def test_layout_one_zarr_chunk_per_pipeline_chunk(sweep):
+    store, _ = sweep
+    group = zarr.open_group(store, path="rt", mode="r", use_consolidated=False)
+    assert group["regime"].chunks == CHUNKS
+    assert group["poincare_dte"].chunks == (*CHUNKS, INTEG.sample_periods)
+    assert group["line_order"].chunks == (*CHUNKS, workers.N_LINES)
+    assert group["final_state"].chunks == (*CHUNKS, workers.state_size(MODEL))
+    assert group["chunk_done"].chunks == (1, 1)
+    # On disk every written pipeline chunk is exactly one chunk object per variable.
+    for var in ("regime", "poincare_dte", "lle"):
+        stored = sorted(os.path.relpath(os.path.join(d, f), os.path.join(store, "rt", var))
+                        for d, _, fs in os.walk(os.path.join(store, "rt", var)) for f in fs
+                        if f != "zarr.json")
+        extra = "/0" if var == "poincare_dte" else ""
+        assert stored == sorted(f"c/{i}/{j}{extra}" for i, j in WRITTEN), var
+
+
+def test_coordinates_flags_and_attributes(sweep):
+    store, _ = sweep
+    ds = catalogs.open_sweep(store, "rt")
+    assert ds["regime"].dims == ("load", "mesh_frequency")
+    np.testing.assert_array_equal(ds["load"].values, AXES["load"])
+    np.testing.assert_array_equal(ds["mesh_frequency"].values, AXES["mesh_frequency"])
+    assert ds["load"].attrs["units"] == "dimensionless"
+    assert ds["load"].attrs["spacing"] == "log"
+    assert ds["mesh_frequency"].attrs["spacing"] == "linear"
+    assert "mesh frequency" in ds["mesh_frequency"].attrs["long_name"]
+    assert ds.sizes["poincare"] == 32 and ds.sizes["line"] == 5 and ds.sizes["state"] == 2
+    assert ds["regime"].dtype == np.int8 and ds["status"].dtype == np.int8
+    assert ds["regime"].attrs["flag_meanings"] == REGIME_NAMES
+    assert list(ds["regime"].attrs["flag_values"]) == [0, 1, 2, 3, 4]
+    assert ds["status"].attrs["flag_meanings"].split()[:5] == [
+        "ok", "unsettled", "aperiodic_stable", "nonfinite", "bound_exceeded"]
+    assert "_FillValue" not in ds["regime"].attrs and "_FillValue" not in ds["regime"].encoding
+    assert ds["dte_rms"].attrs["units"] == "half-backlash"
+    a = ds.attrs
+    assert a["schema_version"] == 1 and a["model"] == "sdof"
+    assert a["param_mesh_damping"] == 0.03 and a["param_stiffness_harmonics"] == [0.2]
+    assert "param_load" not in a and "param_mesh_frequency" not in a  # they are the axes
+    assert a["integration_steps_per_period"] == 64 and a["integration_sample_periods"] == 32
+    assert a["threshold_period_tolerance"] == 1e-6
+    assert a["continuation"] is True
+    assert a["spec_text"] == "[sweep]\nname = 'rt'\n" and a["spec_fingerprint"] == "fp-1"
+    assert a["gearatlas_version"] == importlib.metadata.version("gearatlas")
+    created = datetime.fromisoformat(a["created"])
+    assert created.utcoffset().total_seconds() == 0
+    settings = catalogs.sweep_settings(ds)
+    assert settings["integration"] == INTEG and settings["thresholds"] == THR
+    assert settings["params"]["mesh_damping"] == 0.03
+
+
+def test_plain_xarray_open_zarr_keeps_integer_codes(sweep):
+    store, results = sweep
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no consolidated-metadata warning either
+        ds = xr.open_zarr(store, group="rt")
+    assert ds["regime"].dtype == np.int8
+    block = ds["regime"].isel(_chunk_region((1, 1))).values
+    np.testing.assert_array_equal(block, results[(1, 1)].regime)
+    assert int(ds["regime"].isel(load=0, mesh_frequency=4)) == -1
+
+
+def test_sel_nearest_on_both_axes(sweep):
+    store, results = sweep
+    ds = catalogs.open_sweep(store, "rt")
+    row = ds.sel(load=0.021, method="nearest")
+    assert float(row["load"]) == AXES["load"][0]
+    np.testing.assert_array_equal(row["regime"].values[:4], results[(0, 0)].regime[0])
+    col = ds.sel(mesh_frequency=0.41, method="nearest")["regime"]
+    assert col.dims == ("load",)
+    # select_line measures nearest in log10 on a log axis, .sel linearly: for 0.085 between
+    # 0.0493 and 0.1216 they differ (linear distances 0.0357 / 0.0366, log10 0.237 / 0.155).
+    v = AXES["load"]
+    assert float(ds.sel(load=0.085, method="nearest")["load"]) == v[1]
+    line = catalogs.select_line(ds, 0.085)
+    assert float(line["load"]) == v[2]
+    assert line["regime"].dims == ("mesh_frequency",)
+
+
+# --------------------------------------------------------------------------- decoding helpers
+def test_regime_labels_and_counts_decode_the_flags(sweep):
+    store, results = sweep
+    ds = catalogs.open_sweep(store, "rt")
+    labels = catalogs.regime_labels(ds)
+    names = REGIME_NAMES.split()
+    for index, res in results.items():
+        got = labels.isel(_chunk_region(index)).values
+        want = np.vectorize(lambda c: names[c])(res.regime)
+        np.testing.assert_array_equal(got, want)
+    assert labels.values[0, 4] == "not_computed"
+    assert labels.attrs["categories"] == [*names, "not_computed"]
+    counts = catalogs.regime_counts(ds)
+    codes = np.concatenate([r.regime.ravel() for r in results.values()])
+    assert list(counts) == [*names, "not_computed"]
+    for k, name in enumerate(names):
+        assert counts[name] == int((codes == k).sum())
+    assert counts["not_computed"] == 40 - codes.size
+    assert sum(catalogs.status_counts(ds).values()) == 40
+
+
+def test_regime_boundaries_marks_both_sides():
+    regime = xr.DataArray(np.array([[0, 0, 1], [0, 0, 1], [-1, 3, 3]], dtype=np.int8),
+                          dims=("a", "b"), name="regime",
+                          attrs={"flag_values": [0, 1, 2, 3, 4], "flag_meanings": REGIME_NAMES})
+    got = catalogs.regime_boundaries(regime).values
+    # (1, 0) touches only 0s and a not-computed cell; (2, 0) is not computed itself
+    want = np.array([[False, True, True], [False, True, True], [False, True, True]])
+    np.testing.assert_array_equal(got, want)
+
+
+def test_labels_of_a_variable_without_flags_is_refused(sweep):
+    store, _ = sweep
+    ds = catalogs.open_sweep(store, "rt")
+    with pytest.raises(InputError, match="no CF flag_values"):
+        catalogs.regime_labels(ds["lle"])
+
+
+# --------------------------------------------------------------------------- listing, atlas
+def test_list_sweeps_reports_completion(sweep):
+    store, _ = sweep
+    (row,) = catalogs.list_sweeps(store)
+    assert row["name"] == "rt" and row["model"] == "sdof"
+    assert row["axes"] == ("load", "mesh_frequency") and row["shape"] == (4, 10)
+    assert (row["chunks_done"], row["chunks_total"]) == (3, 6)
+    assert row["completion"] == pytest.approx(0.5)
+    assert row["note"] == "3 of 6 chunks missing"
+    assert catalogs.completed_chunks(store, "rt") == set(WRITTEN)
+
+
+def test_open_atlas_is_a_datatree_of_sweeps(sweep, tmp_path):
+    store, results = sweep
+    copy = str(tmp_path / "two.zarr")
+    shutil.copytree(store, copy)
+    _create(copy, "second", fingerprint="fp-2")
+    tree = catalogs.open_atlas(copy)
+    assert isinstance(tree, xr.DataTree)
+    assert sorted(tree.children) == ["rt", "second"]
+    np.testing.assert_array_equal(
+        tree["rt"]["regime"].isel(_chunk_region((0, 0))).values, results[(0, 0)].regime)
+    assert (tree["second"]["regime"].values == -1).all()
+    assert [r["name"] for r in catalogs.list_sweeps(copy)] == ["rt", "second"]
+
+
+def test_summary_counts_missing_chunks(sweep):
+    store, _ = sweep
+    s = catalogs.sweep_summary(store, "rt")
+    assert (s["chunks_done"], s["chunks_total"], s["chunks_missing"]) == (3, 6, 3)
+    assert s["regime_counts"]["not_computed"] == 40 - 3 * 8 + 4  # (0, 2) is 2 x 2 points
+    assert [a["name"] for a in s["axes"]] == ["load", "mesh_frequency"]
+
+
+# --------------------------------------------------------------------------- resume semantics
+def test_create_same_fingerprint_is_a_no_op(sweep):
+    store, _ = sweep
+    before = catalogs.open_sweep(store, "rt").attrs["created"]
+    _create(store)  # same spec: resume
+    assert catalogs.completed_chunks(store, "rt") == set(WRITTEN)
+    assert catalogs.open_sweep(store, "rt").attrs["created"] == before
+
+
+def test_create_different_fingerprint_is_refused_then_overwritten(sweep, tmp_path):
+    store, _ = sweep
+    copy = str(tmp_path / "copy.zarr")
+    shutil.copytree(store, copy)
+    with pytest.raises(InputError, match=r"sweep 'rt' already exists .* use --overwrite"):
+        _create(copy, fingerprint="fp-other")
+    assert catalogs.completed_chunks(copy, "rt") == set(WRITTEN)  # untouched
+    _create(copy, fingerprint="fp-other", overwrite=True)
+    assert catalogs.completed_chunks(copy, "rt") == set()
+    ds = catalogs.open_sweep(copy, "rt")
+    assert ds.attrs["spec_fingerprint"] == "fp-other"
+    assert (ds["regime"].values == -1).all()
+
+
+# --------------------------------------------------------------------------- locks
+def _read_json(path):
+    with open(path, encoding="utf-8") as fh:
+        return json.load(fh)
+
+
+_HOLD = """
+import sys, time, catalogs
+with catalogs.sweep_lock(sys.argv[1], "rt"):
+    print("locked", flush=True)
+    time.sleep(120)
+"""
+
+
+def test_lock_held_by_a_live_process_then_stale_after_it_dies(tmp_path):
+    store = str(tmp_path / "locked.zarr")
+    proc = subprocess.Popen([sys.executable, "-c", _HOLD, store], stdout=subprocess.PIPE,
+                            text=True)
+    try:
+        assert proc.stdout.readline().strip() == "locked"
+        with pytest.raises(InputError, match=rf"sweep 'rt' in '.*locked.zarr' is being written "
+                                             rf"by pid {proc.pid} on host .*; wait for it"):
+            with catalogs.sweep_lock(store, "rt"):
+                pass
+    finally:
+        proc.stdout.close()
+        proc.kill()  # no clean-up runs: the lock file stays behind, stale
+        proc.wait()
+    lockfile = f"{store}.rt.lock"
+    assert _read_json(lockfile)["pid"] == proc.pid
+    with catalogs.sweep_lock(store, "rt"):
+        assert _read_json(lockfile)["pid"] == os.getpid()
+    assert not os.path.exists(lockfile)
+
+
+def test_stale_lock_of_a_dead_pid_is_taken_over(tmp_path):
+    store = str(tmp_path / "stale.zarr")
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    import socket
+
+    with open(f"{store}.rt.lock", "w") as fh:
+        json.dump({"pid": dead.pid, "host": socket.gethostname()}, fh)
+    with catalogs.sweep_lock(store, "rt") as lockfile:
+        assert _read_json(lockfile)["pid"] == os.getpid()
+
+
+def test_lock_of_another_host_is_respected(tmp_path):
+    store = str(tmp_path / "remote.zarr")
+    with open(f"{store}.rt.lock", "w") as fh:
+        json.dump({"pid": 1, "host": "some-other-host"}, fh)
+    with pytest.raises(InputError, match="by pid 1 on host some-other-host"):
+        with catalogs.sweep_lock(store, "rt"):
+            pass
+
+
+def test_lock_in_a_missing_directory(tmp_path):
+    with pytest.raises(InputError, match="cannot create the lock file"):
+        with catalogs.sweep_lock(str(tmp_path / "no" / "such.zarr"), "rt"):
+            pass
+
+
+# --------------------------------------------------------------------------- error paths
+def test_open_missing_store(tmp_path):
+    with pytest.raises(InputError, match=r"store '.*nothing.zarr' does not exist"):
+        catalogs.open_sweep(tmp_path / "nothing.zarr", "rt")
+
+
+def test_open_a_directory_that_is_not_a_store(tmp_path):
+    (tmp_path / "plain").mkdir()
+    with pytest.raises(InputError, match="is not a zarr"):
+        catalogs.list_sweeps(tmp_path / "plain")
+    (tmp_path / "file.zarr").write_text("x")
+    with pytest.raises(InputError, match="is a file"):
+        catalogs.open_atlas(tmp_path / "file.zarr")
+
+
+def test_open_a_foreign_zarr_store(tmp_path):
+    zarr.open_group(str(tmp_path / "foreign.zarr"), mode="w", zarr_format=3)
+    with pytest.raises(InputError, match="not a gearatlas store"):
+        catalogs.open_sweep(tmp_path / "foreign.zarr", "rt")
+    with pytest.raises(InputError, match="not a gearatlas store"):
+        _create(str(tmp_path / "foreign.zarr"))
+
+
+def test_open_unknown_sweep_lists_the_available_ones(sweep):
+    store, _ = sweep
+    with pytest.raises(InputError, match=r"sweep 'nope' is not in store .*its sweeps are: rt"):
+        catalogs.open_sweep(store, "nope")
+
+
+def test_other_schema_version_is_refused_clearly(sweep, tmp_path):
+    store, _ = sweep
+    copy = str(tmp_path / "old.zarr")
+    shutil.copytree(store, copy)
+    zarr.open_group(copy, path="rt", mode="r+", use_consolidated=False).attrs["schema_version"] = 0
+    with pytest.raises(InputError, match=r"sweep 'rt' .* has schema_version=0 but this "
+                                         r"gearatlas .* reads schema_version=1; rerun"):
+        catalogs.open_sweep(copy, "rt")
+    (row,) = catalogs.list_sweeps(copy)
+    assert "schema_version 0" in row["note"]
+    with pytest.warns(UserWarning, match="rt were written with another schema_version"):
+        tree = catalogs.open_atlas(copy)
+    assert list(tree.children) == []
+    with pytest.raises(InputError, match="schema_version=0"):
+        catalogs.write_chunk(copy, "rt", (0, 1), _run((0, 1)))
+
+
+def test_write_chunk_validates_before_writing(sweep, tmp_path):
+    store, results = sweep
+    copy = str(tmp_path / "w.zarr")
+    shutil.copytree(store, copy)
+    with pytest.raises(InputError, match=r"chunk_index=\(2, 0\) is outside the chunk grid"):
+        catalogs.write_chunk(copy, "rt", (2, 0), results[(0, 0)])
+    with pytest.raises(InputError, match=r"variable 'regime' .* has shape \(2, 4\), the chunk "
+                                         r"needs \(2, 2\)"):
+        catalogs.write_chunk(copy, "rt", (1, 2), results[(0, 0)])
+    bad = dict(results[(0, 0)].variables())
+    del bad["lle"]
+    with pytest.raises(InputError, match=r"missing variables \['lle'\]"):
+        catalogs.write_chunk(copy, "rt", (0, 1), bad)
+    assert catalogs.completed_chunks(copy, "rt") == set(WRITTEN)
+    assert (catalogs.open_sweep(copy, "rt")["regime"].isel(_chunk_region((0, 1))) == -1).all()
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"name": "bad/name"}, r"sweep name='bad/name' is not a valid sweep name"),
+    ({"axes": {"load": AXES["load"]}}, "must name exactly two parameters"),
+    ({"axes": {"load": AXES["load"], "teeth_pinion": [20, 30]}},
+     "axis 'teeth_pinion' is not a scalar parameter of model 'sdof'"),
+    ({"axes": {"load": [0.1, 0.05, 0.2], "mesh_frequency": [1.0]}},
+     "axis 'load' values must be strictly increasing or decreasing"),
+    ({"spacing": {"load": "geometric", "mesh_frequency": "linear"}},
+     "spacing of axis 'load' = 'geometric' is not one of linear, log, list"),
+    ({"axes": {"load": [-0.1, 0.1], "mesh_frequency": [1.0]}},
+     "axis 'load' has log spacing but values <= 0"),
+    ({"chunks": (0, 4)}, r"chunks=\(0, 4\) must be two positive integers"),
+    ({"model": "gear9dof"}, "model='gear9dof' is not a model"),
+    ({"fingerprint": ""}, "fingerprint='' must be a non-empty string"),
+    ({"integration": {"steps_per_period": 64}}, "must be a workers.Integration"),
+])
+def test_create_sweep_rejects_bad_arguments(tmp_path, kwargs, match):
+    store = str(tmp_path / "bad.zarr")
+    name = kwargs.pop("name", "rt")
+    with pytest.raises(InputError, match=match):
+        _create(store, name, **kwargs)
+    assert not os.path.exists(store)  # nothing written
+
+
+def test_create_into_a_non_store_directory_is_refused(tmp_path):
+    (tmp_path / "busy").mkdir()
+    (tmp_path / "busy" / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match="non-empty directory that is not a zarr store"):
+        _create(str(tmp_path / "busy"))
+
+
+def test_plot_of_a_sweep_without_lle_is_refused(tmp_path):
+    store = str(tmp_path / "nolle.zarr")
+    no_lle = Integration(steps_per_period=64, transient_periods=60, sample_periods=32,
+                         max_period=8, spectrum_samples_per_period=16, lle=False)
+    _create(store, integration=no_lle)
+    with pytest.raises(InputError, match="ran with lle=false"):
+        catalogs.plot_lle_map(catalogs.open_sweep(store, "rt"))
+
+
+def test_schema_table_matches_the_workers_result():
+    import dataclasses
+
+    fields = {f.name for f in dataclasses.fields(workers.ChunkResult)}
+    assert set(catalogs.VARIABLES) == fields
+    for name, dim in workers.ChunkResult.EXTRA_DIMS.items():
+        assert catalogs.VARIABLES[name].extra_dim == dim
+    res = _run((0, 0))
+    for name, arr in res.variables().items():
+        assert np.dtype(catalogs.VARIABLES[name].dtype) == arr.dtype, name
+    assert catalogs.NOT_COMPUTED == workers.REGIME_NOT_COMPUTED == workers.STATUS_NOT_COMPUTED
