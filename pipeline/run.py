@@ -27,6 +27,8 @@ __all__ = ["run_sweep", "SweepSummary", "local_cluster", "TASK_RETRIES"]
 
 #: Retries of a chunk task whose worker raised (a lost worker is rescheduled by the scheduler).
 TASK_RETRIES = 3
+#: How long to keep trying to reach a ``--scheduler`` (it may still be starting).
+CONNECT_TIMEOUT = "20s"
 
 
 @dataclass
@@ -110,7 +112,7 @@ def _connect(scheduler: str):
         raise InputError(f"--scheduler {scheduler!r} is not an address; give e.g. "
                          "tcp://127.0.0.1:8786")
     try:
-        return Client(scheduler, timeout="20s")
+        return Client(scheduler, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError, ValueError) as exc:
         msg = " ".join(str(exc).split())[:200]
         raise InputError(f"--scheduler {scheduler!r}: cannot connect ({msg}); check the address "
@@ -179,6 +181,7 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
     client = _connect(scheduler) if scheduler is not None else None
     cluster = None
     try:
+        os.makedirs(os.path.dirname(spec.store), exist_ok=True)  # validated writable by the spec
         with catalogs.sweep_lock(spec.store, spec.name):
             catalogs.create_sweep(
                 spec.store, spec.name, axes={a.name: a.array for a in spec.axes},
