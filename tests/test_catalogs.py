@@ -450,3 +450,13 @@ def test_schema_table_matches_the_workers_result():
     for name, arr in res.variables().items():
         assert np.dtype(catalogs.VARIABLES[name].dtype) == arr.dtype, name
     assert catalogs.NOT_COMPUTED == workers.REGIME_NOT_COMPUTED == workers.STATUS_NOT_COMPUTED
+
+
+def test_example_study_spec_is_valid():
+    import pipeline
+
+    here = os.path.join(os.path.dirname(__file__), "..", "examples", "paper_study.toml")
+    spec = pipeline.load_spec(here, store="unused.zarr")
+    assert spec.model == "gear6dof" and spec.shape == (32, 200)
+    assert spec.axis_names == ("support_stiffness", "mesh_frequency")
+    assert spec.continuation and spec.chunks == (1, 200)  # whole rows for continuation
