@@ -10,6 +10,8 @@ import argparse
 import json
 import sys
 
+from catalogs import _commands as catalogs_commands
+from pipeline import _commands as pipeline_commands
 from workers import InputError
 
 __all__ = ["main", "build_parser"]
@@ -58,25 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "map and spectrum to FILE (.png or .svg)")
     p.set_defaults(func=_cmd_point)
 
-    # Further subcommands (submit, status, cluster, demo; list, inspect, plot) register here.
-    for register in _registrars():
-        register(sub)
+    # submit, status, cluster (pipeline) and list, inspect, plot (catalogs)
+    pipeline_commands.register(sub)
+    catalogs_commands.register(sub)
     return parser
-
-
-def _registrars():
-    out = []
-    try:
-        from pipeline._commands import register as pipeline_register
-        out.append(pipeline_register)
-    except ImportError:
-        pass
-    try:
-        from catalogs._commands import register as catalogs_register
-        out.append(catalogs_register)
-    except ImportError:
-        pass
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:
