@@ -13,19 +13,9 @@ from workers import REGIMES, InputError
 __all__ = ["register"]
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
-    return value
-
-
 def _add_run_options(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=_positive_int, metavar="N",
+    where.add_argument("--workers", type=int, metavar="N",
                        help="worker processes of the embedded local cluster (default 2)")
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="use an existing dask scheduler, e.g. tcp://127.0.0.1:8786")
@@ -34,7 +24,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--overwrite", action="store_true",
                    help="replace an existing sweep of the same name made from a different spec")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--max-in-flight", type=_positive_int, metavar="N",
+    p.add_argument("--max-in-flight", type=int, metavar="N",
                    help="chunks submitted but not yet stored (default 2 x worker threads)")
 
 
@@ -98,6 +88,11 @@ def _cmd_cluster(args: argparse.Namespace) -> int:
 
     from .run import local_cluster
 
+    if args.workers < 1:
+        raise InputError(f"--workers {args.workers!r} must be a positive integer, e.g. "
+                         "--workers 2")
+    if not 0 <= args.port < 65536:
+        raise InputError(f"--port {args.port!r} is not a port; give 0..65535 (0: any free one)")
     dashboard = args.dashboard_address or f"{args.host}:0"
     cluster = local_cluster(args.workers, host=args.host, scheduler_port=args.port,
                             dashboard_address=dashboard)
@@ -148,7 +143,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("cluster", help="run a local dask cluster for other terminals",
                               description="Start a dask scheduler and worker processes (one "
                               "thread each), print the scheduler address and run until Ctrl-C.")
-    p.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1, metavar="N",
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
                    help="worker processes (default: one per core)")
     p.add_argument("--host", default="127.0.0.1",
                    help="interface to listen on (default 127.0.0.1: this machine only)")

@@ -175,7 +175,8 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
         raise InputError(f"--workers {workers!r} must be a positive integer, e.g. --workers 2")
     if max_in_flight is not None and (isinstance(max_in_flight, bool)
                                       or not isinstance(max_in_flight, int) or max_in_flight < 1):
-        raise InputError(f"max_in_flight={max_in_flight!r} must be a positive integer")
+        raise InputError(f"max_in_flight={max_in_flight!r} must be a positive integer "
+                         "(--max-in-flight N); give e.g. 4")
 
     t0 = time.perf_counter()
     client = _connect(scheduler) if scheduler is not None else None

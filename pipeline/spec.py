@@ -44,6 +44,7 @@ import numpy as np
 
 from workers import (
     PARAMETERS,
+    SETTING_NAMES,
     InputError,
     Integration,
     Thresholds,
@@ -218,12 +219,13 @@ def _sweep_settings(integration: Any, thresholds: Any) -> tuple[Integration, Thr
             raise InputError(f"{where}={obj!r} is not a table of settings; give "
                              f"[sweep.integration] entries or a workers.{cls.__name__}")
         values.update(obj)
-    leftover, integ, thr = split_settings(values)
-    if leftover:
-        name = next(iter(leftover))
-        raise InputError(f"[sweep.integration]: unknown setting {name!r}; model parameters go "
-                         "in [sweep.params], settings are the fields of workers.Integration and "
-                         "workers.Thresholds")
+    known = set(SETTING_NAMES["integration"]) | set(SETTING_NAMES["thresholds"])
+    for name in values:
+        if name not in known:
+            raise InputError(f"[sweep.integration]: unknown setting {name!r}; model parameters "
+                             "go in [sweep.params], settings are the fields of "
+                             "workers.Integration and workers.Thresholds")
+    _, integ, thr = split_settings(values)
     return integ, thr
 
 

@@ -3,6 +3,7 @@ determinism across chunkings and worker counts, resume, refusal of a different s
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 import numpy as np
@@ -19,7 +20,7 @@ TINY = dict(steps_per_period=32, transient_periods=50, sample_periods=32, max_pe
             spectrum_samples_per_period=16)
 LOADS = np.linspace(0.05, 0.5, 8)
 FREQS = np.linspace(0.3, 2.5, 16)
-FIELDS = set(workers.ChunkResult.__dataclass_fields__)
+FIELDS = {f.name for f in dataclasses.fields(workers.ChunkResult)}
 
 
 @pytest.fixture(scope="module")
