@@ -66,7 +66,13 @@ def open_sweep(store, name: str) -> xr.Dataset:
     path = check_store(store)
     attrs = sweep_group_attrs(path, name)
     check_schema(path, name, attrs)
-    return xr.open_zarr(path, group=name, consolidated=False)
+    return _ordered(xr.open_zarr(path, group=name, consolidated=False))
+
+
+def _ordered(ds: xr.Dataset) -> xr.Dataset:
+    """Data variables in schema order (zarr lists them in no particular order)."""
+    names = [v for v in (*S.VARIABLES, S.DONE_VARIABLE) if v in ds.data_vars]
+    return ds[names + [v for v in ds.data_vars if v not in names]]
 
 
 def open_atlas(store) -> xr.DataTree:
@@ -82,7 +88,7 @@ def open_atlas(store) -> xr.DataTree:
         if sweep_group_attrs(path, name).get("schema_version") != S.SCHEMA_VERSION:
             skipped.append(name)
             continue
-        nodes[f"/{name}"] = xr.open_zarr(path, group=name, consolidated=False)
+        nodes[f"/{name}"] = _ordered(xr.open_zarr(path, group=name, consolidated=False))
     if skipped:
         warnings.warn(f"store {path!r}: sweeps {', '.join(skipped)} were written with another "
                       f"schema_version (this gearatlas reads {S.SCHEMA_VERSION}) and are left "
