@@ -122,12 +122,7 @@ def extra_dim_sizes(model: str, integration: workers.Integration) -> dict[str, i
 
 def state_components(model: str) -> str:
     """Space-separated state component names (for the ``state`` dim's attributes)."""
-    try:  # the names live with the model; fall back to indices if they move
-        from workers._model import STATE_NAMES
-
-        return " ".join(STATE_NAMES[model])
-    except (ImportError, KeyError):
-        return " ".join(str(i) for i in range(workers.state_size(model)))
+    return " ".join(workers.state_names(model))
 
 
 def variable_attrs(name: str, model: str) -> dict:

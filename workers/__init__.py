@@ -5,7 +5,7 @@ point for inspection (:func:`run_point`). No dask here.
 """
 
 from ._errors import InputError
-from ._run import ChunkResult, PointResult, run_chunk, run_point, state_size
+from ._run import ChunkResult, PointResult, run_chunk, run_point, state_names, state_size
 from .analysis import (
     N_LINES,
     REGIME_NOT_COMPUTED,
@@ -63,4 +63,5 @@ __all__ = [
     "run_chunk",
     "run_point",
     "state_size",
+    "state_names",
 ]

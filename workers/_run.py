@@ -11,7 +11,15 @@ import numpy as np
 from . import analysis
 from ._errors import InputError
 from ._kernel import N_STATS, _integrate_chunk
-from ._model import MODEL_IDS, N_COEF, N_POINT_PARAMS, STATE_SIZE, initial_state, point_parameters
+from ._model import (
+    MODEL_IDS,
+    N_COEF,
+    N_POINT_PARAMS,
+    STATE_NAMES,
+    STATE_SIZE,
+    initial_state,
+    point_parameters,
+)
 from ._model import tabulate as _tabulate
 from .analysis import REGIMES, STATUS
 from .parameters import (
@@ -23,13 +31,19 @@ from .parameters import (
 )
 from .settings import Integration, Thresholds
 
-__all__ = ["ChunkResult", "PointResult", "run_chunk", "run_point", "state_size"]
+__all__ = ["ChunkResult", "PointResult", "run_chunk", "run_point", "state_size", "state_names"]
 
 
 def state_size(model: str) -> int:
     """Number of first-order states of ``model`` (10 for 'gear6dof', 2 for 'sdof')."""
     parameter_names(model)  # validates the model name
     return STATE_SIZE[model]
+
+
+def state_names(model: str) -> tuple[str, ...]:
+    """Names of the state components of ``model``, in state order (dimensionless)."""
+    parameter_names(model)
+    return STATE_NAMES[model]
 
 
 @dataclass(frozen=True)
