@@ -39,6 +39,9 @@ def _run(spec, args: argparse.Namespace) -> int:
         print(f"gearatlas: interrupted; the chunks already stored in {spec.store} are kept: "
               "run the same command again to compute the rest", file=sys.stderr)
         return 130
+    except RuntimeError as exc:  # a chunk failed on the cluster after its retries
+        print(f"gearatlas: error: {exc}", file=sys.stderr)
+        return 1
     return 0 if summary.complete else 1
 
 

@@ -8,7 +8,6 @@ shared filesystem.
 
 from __future__ import annotations
 
-import itertools
 import os
 import sys
 import time
@@ -217,56 +216,73 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
 
 def _stream(client, spec: SweepSpec, todo: list[Chunk], summary: SweepSummary, *,
             progress: bool, max_in_flight: int | None, after_write) -> None:
-    """Submit ``todo`` with at most ``max_in_flight`` pending; write each result as it lands."""
+    """Submit ``todo`` keeping at most ``max_in_flight`` chunks pending; write each as it lands.
+
+    Without an explicit bound it is twice the worker threads the scheduler knows about, read
+    again after every result, so workers that join later (an autoscaling or batch cluster) are
+    used as they arrive.
+    """
     from distributed import as_completed
     from tqdm import tqdm
 
     import catalogs
     import workers as _workers
 
-    if max_in_flight is None:
-        threads = sum(client.nthreads().values())
-        max_in_flight = max(2, 2 * threads)
-    by_key: dict[str, Chunk] = {}
+    def limit() -> int:
+        if max_in_flight is not None:
+            return max_in_flight
+        return max(2, 2 * sum(client.nthreads().values()))
 
-    def submit(chunk: Chunk):
-        by_key[chunk.key] = chunk
-        summary.chunks_submitted += 1
-        return client.submit(
-            _workers.run_chunk, spec.model, spec.resolved_params, chunk.varying(),
-            integration=spec.integration, thresholds=spec.thresholds,
-            continue_along=spec.continue_along, key=chunk.key, retries=TASK_RETRIES,
-            pure=False)
-
-    n0, n1 = spec.shape
-    done_points = sum(c.size for c in plan_chunks(spec)) - sum(c.size for c in todo)
-    counts = np.zeros(len(REGIMES), dtype=np.int64)
+    in_flight: dict[str, Chunk] = {}
     pending = iter(todo)
-    queue = as_completed([submit(c) for c in itertools.islice(pending, max_in_flight)])
-    bar = tqdm(total=n0 * n1, initial=done_points, unit="pt", desc=spec.name, file=sys.stderr,
-               disable=not progress, dynamic_ncols=True, smoothing=0.05)
+    queue = as_completed()
+
+    def top_up() -> None:
+        bound = limit()
+        while len(in_flight) < bound:
+            chunk = next(pending, None)
+            if chunk is None:
+                return
+            in_flight[chunk.key] = chunk
+            summary.chunks_submitted += 1
+            queue.add(client.submit(
+                _workers.run_chunk, spec.model, spec.resolved_params, chunk.varying(),
+                integration=spec.integration, thresholds=spec.thresholds,
+                continue_along=spec.continue_along, key=chunk.key, retries=TASK_RETRIES,
+                pure=False))
+
+    counts = np.zeros(len(REGIMES), dtype=np.int64)
+    bar = tqdm(total=spec.size, initial=spec.size - sum(c.size for c in todo), unit="pt",
+               desc=spec.name, file=sys.stderr, disable=not progress, dynamic_ncols=True,
+               smoothing=0.05)
     try:
+        top_up()
         for future in queue:
-            chunk = by_key.pop(future.key)
-            result = future.result()
+            chunk = in_flight.pop(future.key)
+            try:
+                result = future.result()
+            except InputError:
+                raise
+            except Exception as exc:
+                raise RuntimeError(
+                    f"chunk {chunk.index} of sweep {spec.name!r} failed after {TASK_RETRIES} "
+                    f"retries: {type(exc).__name__}: {exc}; the chunks already stored are "
+                    "kept, rerun the same command to resume") from exc
             future.release()
             catalogs.write_chunk(spec.store, spec.name, chunk.index, result)
             counts += _count_regimes(result.regime)
+            del result
             summary.chunks_written += 1
             summary.points_computed += chunk.size
             summary.regime_counts = {r: int(n) for r, n in zip(REGIMES, counts, strict=True)}
-            del result
             bar.update(chunk.size)
             bar.set_postfix({r: int(n) for r, n in zip(REGIMES, counts, strict=True) if n},
                             refresh=False)
             if after_write is not None:
                 after_write(chunk, summary)
-            nxt = next(pending, None)
-            if nxt is not None:
-                queue.add(submit(nxt))
+            top_up()
     except BaseException:
-        for fut in list(queue.futures):
-            fut.cancel()
+        client.cancel(list(queue.futures))
         raise
     finally:
         bar.close()

@@ -100,15 +100,13 @@ def test_worker_killed_mid_sweep_loses_nothing(cluster, reference, tmp_path):
         pids = client.run(os.getpid)
 
         def kill_a_busy_worker(chunk, summary):
-            deadline = time.monotonic() + 2.0
-            while not killed and time.monotonic() < deadline:
-                busy = {w: keys for w, keys in client.processing().items() if keys}
-                if busy:
-                    addr, keys = next(iter(busy.items()))
-                    os.kill(pids[addr], signal.SIGKILL)
-                    killed.append((addr, list(keys)))
-                    return
-                time.sleep(0.001)
+            # after a write the other chunk in flight is normally still running: kill its
+            # worker (if it just finished, try again after the next write)
+            busy = {w: keys for w, keys in client.processing().items() if keys}
+            if busy and not killed:
+                addr, keys = next(iter(busy.items()))
+                os.kill(pids[addr], signal.SIGKILL)
+                killed.append((addr, list(keys)))
 
         summary = run_sweep(spec, scheduler=cluster.scheduler_address, progress=False,
                             report=False, max_in_flight=2, _after_write=kill_a_busy_worker)
@@ -426,3 +424,55 @@ def test_embedded_cluster_listens_only_on_loopback(tmp_path):
     run_sweep(spec, progress=False, report=False, _after_write=inspect)
     assert len({pid for pid, _, _ in seen}) >= 3  # this process and two workers
     assert all(ip == "127.0.0.1" for _, ip, _ in seen), seen
+
+
+def test_in_flight_chunks_are_bounded(cluster, tmp_path):
+    spec = make_spec(tmp_path / "b.zarr", settings=TINY, chunks=(2, 4))  # 16 chunks
+    seen = []
+
+    def count_scheduler_tasks(chunk, summary):
+        for _ in range(10):
+            try:
+                keys = list(cluster.scheduler.tasks)
+                break
+            except RuntimeError:  # changed during iteration (the scheduler runs in a thread)
+                continue
+        seen.append(sum(str(k).startswith(f"gearatlas-{spec.name}-") for k in keys))
+
+    summary = run_sweep(spec, scheduler=cluster.scheduler_address, progress=False, report=False,
+                        max_in_flight=3, _after_write=count_scheduler_tasks)
+    assert summary.chunks_written == 16 and len(seen) == 16
+    assert max(seen) <= 3 and max(seen) >= 2  # bounded, and more than one at a time
+
+
+_calls: dict = {}
+
+
+def _flaky_run_chunk(model, params, varying, **kw):
+    """Fails for every chunk that holds load = 0.5 (the last row), counting its attempts."""
+    if np.any(varying["load"] == 0.5):
+        _calls["bad"] = _calls.get("bad", 0) + 1
+        raise RuntimeError("boom")
+    return _real_run_chunk(model, params, varying, **kw)
+
+
+_real_run_chunk = workers.run_chunk
+
+
+def test_failing_chunk_is_retried_then_reported_and_rest_kept(tmp_path, monkeypatch):
+    # an in-process cluster, so that the test's stand-in for the kernel is what the tasks run
+    spec = make_spec(tmp_path / "x.zarr", settings=TINY, chunks=(4, 16))  # rows 0-3, 4-7
+    monkeypatch.setattr(workers, "run_chunk", _flaky_run_chunk)
+    _calls.clear()
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address="127.0.0.1:0") as local:
+        with pytest.raises(RuntimeError, match=r"chunk \(1, 0\) of sweep 'f' failed after 3 "
+                                               r"retries: RuntimeError: boom; the chunks already "
+                                               r"stored are kept"):
+            run_sweep(spec, scheduler=local.scheduler_address, progress=False, report=False,
+                      max_in_flight=1)
+        assert _calls["bad"] == 1 + 3  # the first attempt and three retries
+        assert catalogs.completed_chunks(tmp_path / "x.zarr", "f") == {(0, 0)}
+        monkeypatch.setattr(workers, "run_chunk", _real_run_chunk)
+        rerun = run_sweep(spec, scheduler=local.scheduler_address, progress=False, report=False)
+    assert rerun.chunks_before == 1 and rerun.chunks_submitted == 1 and rerun.complete
