@@ -350,13 +350,22 @@ def make_model(model: str, params: dict | None = None, *,
     return m
 
 
-def initial_state(m: Model, x0: float = 0.0, v0: float = 0.0) -> np.ndarray:
-    """State with DTE ``x0`` and DTE velocity ``v0`` at tau = 0, bearings at rest at zero."""
+def initial_state(m: Model, x0: float = 1.0, v0: float = 0.0, *,
+                  static_bearings: bool = False) -> np.ndarray:
+    """State with DTE ``x0`` and DTE velocity ``v0`` at tau = 0.
+
+    The bearings start at rest, at zero or (``static_bearings``) at their static deflection
+    under the static mesh force ``FT``: ``v1 = -(m_e/m1) FT / wb1^2``, ``v2 = +(m_e/m2) FT /
+    wb2^2``; ``p`` is chosen so that ``X = v1 - v2 + p - e = x0``.
+    """
     e, de, _ = m.ste_value(0.0)
     if m.kind == "sdof":
         return np.array([x0, v0], dtype=float)
     y = np.zeros(10)
-    y[4] = x0 + e
+    if static_bearings:
+        y[1] = -m.r1 * m.load / m.wb1**2
+        y[3] = m.r2 * m.load / m.wb2**2
+    y[4] = x0 + e - y[1] + y[3]
     y[9] = v0 + de
     return y
 
@@ -638,15 +647,17 @@ def poincare(m: Model, y0: np.ndarray, transient: int, samples: int, **kw) -> np
 
 
 def _tangent_periods(m: Model, z: np.ndarray, n0: int, periods: int, *, renormalise: bool,
-                     **opts) -> tuple[np.ndarray, np.ndarray]:
-    """Integrate state + tangent vector over whole periods; returns (z, log growth/period)."""
+                     **opts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Integrate state + tangent over whole periods: (z, log growth per period, start states)."""
     ns = m.n_state
     pieces = _pieces(m)
     T = m.period
     region = None
     logs = np.empty(periods)
+    starts = np.empty((periods, ns))
     for i in range(periods):
         n = n0 + i
+        starts[i] = z[:ns]
         for sa, sb, piece in pieces:
             z, region, _, _ = _integrate_piece(m, n, piece, n * T + sa * T, n * T + sb * T, z,
                                                region=region, tangent=True, **opts)
@@ -654,26 +665,29 @@ def _tangent_periods(m: Model, z: np.ndarray, n0: int, periods: int, *, renormal
         logs[i] = math.log(g)
         if renormalise:
             z[ns:] /= g
-    return z, logs
+    return z, logs, starts
 
 
 def lle(m: Model, y0: np.ndarray, transient: int, periods: int, *, rtol: float = 1e-10,
         atol: float = 1e-12, method: str = "DOP853", seed: int = 0,
-        events: bool = True) -> tuple[float, np.ndarray]:
+        events: bool = True, states: bool = False) -> tuple:
     """Largest Lyapunov exponent per unit tau: tangent equation, renormalised every period.
 
     Benettin et al. (1980): the tangent vector of the variational equation is integrated along
     the trajectory and renormalised once per mesh period; LLE = sum(log growth) / elapsed tau.
     The coefficient switches are in time (not state-dependent) and the backlash function is
     continuous, so no saltation matrix is needed. The transient is integrated first (without
-    the tangent). Returns ``(lle, running_estimates)``.
+    the tangent). Returns ``(lle, running_estimates)``, and with ``states`` also the states at
+    the start of each of the ``periods`` periods (a Poincare section).
     """
     opts = {"rtol": rtol, "atol": atol, "method": method, "events": events}
     y = simulate(m, y0, transient, **opts)["strobe"][-1]
     d = np.random.default_rng(seed).standard_normal(m.n_state)
     z = np.concatenate([y, d / np.linalg.norm(d)])
-    _, logs = _tangent_periods(m, z, transient, periods, renormalise=True, **opts)
+    _, logs, strobe = _tangent_periods(m, z, transient, periods, renormalise=True, **opts)
     running = np.cumsum(logs) / (np.arange(1, periods + 1) * m.period)
+    if states:
+        return float(running[-1]), running, strobe
     return float(running[-1]), running
 
 
@@ -690,8 +704,8 @@ def monodromy(m: Model, y: np.ndarray, n0: int = 0, periods: int = 1, *, rtol: f
     end = None
     for k in range(ns):
         z = np.concatenate([np.asarray(y, dtype=float), np.eye(ns)[k]])
-        z, _ = _tangent_periods(m, z, n0, periods, renormalise=False, rtol=rtol, atol=atol,
-                                method=method)
+        z, _, _ = _tangent_periods(m, z, n0, periods, renormalise=False, rtol=rtol,
+                                   atol=atol, method=method)
         cols.append(z[ns:])
         end = z[:ns]
     return np.array(cols).T, end

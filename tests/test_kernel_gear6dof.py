@@ -22,13 +22,9 @@ import pytest
 import workers
 
 
-def _static_state(m: naive.Model, x0: float, v0: float = 0.0) -> np.ndarray:
-    """Initial state with DTE x0, velocity v0 and both bearings at their static deflection."""
-    y = naive.initial_state(m, x0, v0)
-    y[1] = -m.r1 * m.load / m.wb1**2
-    y[3] = m.r2 * m.load / m.wb2**2
-    y[4] += y[3] - y[1]  # keep X = v1 - v2 + p - e = x0
-    return y
+def _static_state(m: naive.Model, x0: float) -> np.ndarray:
+    """Initial state with DTE x0 and both bearings at their static deflection."""
+    return naive.initial_state(m, x0, 0.0, static_bearings=True)
 
 
 @cache
