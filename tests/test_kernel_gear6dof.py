@@ -157,3 +157,22 @@ def test_fourier_form_matches_naive_fourier():
                           integration=_settings(256, 30, lle=False))
     np.testing.assert_allclose(r.poincare_dte, naive.dte(m, section), rtol=0,
                                atol=1e-6)  # observed 2e-7
+
+
+@pytest.mark.parametrize("omega, period, regime", [(2.1, 2, "subharmonic"), (1.5, 0, "chaotic")])
+def test_default_parameters_known_regimes(omega, period, regime):
+    """Default gear6dof with tooth separation: period-2 at Omega 2.1, chaos at Omega 1.5, as
+    established with the naive integration (period finder; Benettin LLE > 0)."""
+    m, y0, section = _naive_section(500, 64, mesh_frequency=omega)
+    dte = naive.dte(m, section)
+    assert naive.find_period(dte, 1e-6, 16) == period
+    r = workers.run_point("gear6dof", {"mesh_frequency": omega}, initial_state=y0,
+                          integration=_settings(256, 500, samples=64))
+    assert r.separation_fraction > 0.2
+    assert r.regime == regime and r.period == period
+    if period:
+        np.testing.assert_allclose(r.poincare_dte, dte, rtol=0, atol=1e-4)  # observed 7e-6
+    else:
+        lle, _ = naive.lle(m, section[-1], 0, 150)
+        assert lle > 0.01  # observed 0.030
+        assert r.lle == pytest.approx(lle, rel=0.5)  # observed 0.041 (64 sampled periods)

@@ -54,6 +54,30 @@ def test_period1_poincare_matches_solve_ivp(omega, separates):
     np.testing.assert_allclose(r.poincare_dte, section[:, 0], rtol=0, atol=1e-6)
 
 
+def test_backside_contact_period1_matches_solve_ivp():
+    """Double-sided impacts (load 0.05, e_1 0.5, Omega 0.6): tooth separation and back-side
+    contact in every mesh period. The fixed RK4 step crosses the backlash kinks, so its error is
+    larger here and falls off roughly like h^3 instead of h^4."""
+    extra = {"load": 0.05, "stiffness_harmonics": (0.1,), "ste_harmonics": (0.5,)}
+    m, section = _naive_section(0.6, **extra)
+    assert naive.find_period(section[:, 0], 1e-8, 16) == 1
+    x = naive.simulate(m, section[-1], 1, dense=256)["states"][:, 0]  # 256 samples / period
+    assert x.min() < -1.0  # really hits the back flank
+    errors = []
+    for steps in (256, 1024):
+        settings = workers.Integration(steps_per_period=steps, transient_periods=TRANSIENT,
+                                       sample_periods=SAMPLES, max_period=16)
+        r = workers.run_point("sdof", {**KS, "mesh_frequency": 0.6, **extra},
+                              integration=settings)
+        assert r.regime == "periodic" and r.period == 1
+        errors.append(np.max(np.abs(r.poincare_dte - section[:, 0])))
+        assert r.backside_fraction == pytest.approx(np.mean(x < -1.0), abs=2 / 256)
+        assert r.separation_fraction == pytest.approx(np.mean(np.abs(x) < 1.0), abs=2 / 256)
+        assert r.dte_rms == pytest.approx(np.std(x), rel=1e-4)
+    assert errors[0] < 1e-3  # observed 3.4e-4 at 256 steps per period
+    assert errors[1] < 1e-5  # observed 1.9e-6 at 1024
+
+
 @pytest.mark.parametrize("omega, period, regime", [
     (2.2, 1, "periodic"), (1.05, 2, "subharmonic"), (1.4, 0, "chaotic")])
 def test_period_agrees_with_solve_ivp(omega, period, regime):
@@ -79,11 +103,14 @@ LLE_CASES = [
     ({"mesh_frequency": 2.2}, 1),                       # separates 39% of the time
     ({"mesh_frequency": 1.05}, 2),                      # period-2
     ({"mesh_frequency": 0.6, "mesh_damping": 0.02, "ste_harmonics": (0.1,)}, 1),
+    ({"mesh_frequency": 0.6, "load": 0.05, "stiffness_harmonics": (0.1,),  # back-side contact
+      "ste_harmonics": (0.5,)}, 1),
 ]
 
 
 @pytest.mark.parametrize("extra, period", LLE_CASES,
-                         ids=[f"omega={c['mesh_frequency']}" for c, _ in LLE_CASES])
+                         ids=["no-separation", "separation-56%", "separation-39%", "period-2",
+                              "zeta=0.02", "back-side"])
 def test_stable_periodic_lle_is_minus_damping(extra, period):
     zeta = extra.get("mesh_damping", KS["mesh_damping"])
     omega = extra["mesh_frequency"]
