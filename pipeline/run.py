@@ -275,9 +275,9 @@ def _stream(client, spec: SweepSpec, todo: list[Chunk], summary: SweepSummary, *
             summary.chunks_written += 1
             summary.points_computed += chunk.size
             summary.regime_counts = {r: int(n) for r, n in zip(REGIMES, counts, strict=True)}
-            bar.update(chunk.size)
             bar.set_postfix({r: int(n) for r, n in zip(REGIMES, counts, strict=True) if n},
                             refresh=False)
+            bar.update(chunk.size)
             if after_write is not None:
                 after_write(chunk, summary)
             top_up()

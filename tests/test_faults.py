@@ -144,6 +144,30 @@ def test_client_killed_then_rerun_computes_only_missing(cluster, reference, tmp_
     assert not os.path.exists(f"{store}.f.lock")
 
 
+def test_ctrl_c_keeps_stored_chunks_releases_lock_and_resumes(cluster, reference, tmp_path):
+    store = tmp_path / "i.zarr"
+    spec = make_spec(store)
+    path = tmp_path / "spec.toml"
+    path.write_text(spec.to_toml())
+    proc = submit_process(path, store, cluster.scheduler_address, "--max-in-flight", "1")
+    try:
+        wait_for_chunks(store, "f", 2, proc)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130
+    assert f"gearatlas: interrupted; the chunks already stored in {store} are kept" in err
+    assert not os.path.exists(f"{store}.f.lock")  # released on the way out
+    done = catalogs.completed_chunks(store, "f")
+    assert 2 <= len(done) < 32
+    rerun = run_sweep(spec, scheduler=cluster.scheduler_address, progress=False, report=False)
+    assert rerun.chunks_submitted == 32 - len(done)
+    assert_equal_values(stored(store), reference)
+
+
 def test_two_submissions_at_once_one_refuses(cluster, reference, tmp_path, capsys):
     store = tmp_path / "two.zarr"
     spec = make_spec(store)
