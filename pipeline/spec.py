@@ -355,6 +355,9 @@ class SweepSpec:
             set_(self, "text", self.to_toml())
         set_(self, "fingerprint", hashlib.sha256(self.canonical().encode()).hexdigest())
 
+    def __hash__(self) -> int:
+        return hash(self.fingerprint)
+
     # -- construction helpers -------------------------------------------------------------
     @staticmethod
     def _build_axes(axes: Any) -> tuple[Axis, Axis]:

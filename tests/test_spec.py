@@ -101,6 +101,7 @@ def test_to_toml_round_trip_and_python_object(tmp_path):
         chunks={"support_stiffness": 4, "mesh_frequency": 16})
     assert obj == spec and obj.fingerprint == spec.fingerprint
     assert parse_spec(obj.text) == obj  # generated text parses back
+    assert len({obj, spec, again}) == 1  # hashable, by content
 
 
 def test_defaults_values_lists_and_thresholds_in_integration(tmp_path):
