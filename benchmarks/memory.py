@@ -1,0 +1,238 @@
+"""Memory: peak RSS of the client and of each worker for grids of 1e3, 1e4 and 1e5 points.
+
+Issue 5: "peak RSS of the client and of each worker for grids of 1e3, 1e4 and 1e5 points:
+flat, not growing with the grid (streamed writes, no gather-all)". Each grid runs in a fresh
+Python process (so that one grid's allocations cannot hide another's) that:
+
+1. builds the sweep spec (the cheap ``sdof`` model with tiny settings, the same chunk shape
+   for every grid, so the grids differ only in their number of chunks);
+2. starts a loopback ``LocalCluster`` of 2 single-threaded workers
+   (``pipeline.run.local_cluster(2)``), loads the kernel on them and starts a thread in each
+   worker that samples its RSS every 10 ms (psutil);
+3. runs ``pipeline.run_sweep`` on it while a thread samples the client's RSS every 10 ms;
+4. reports the RSS before the sweep, the sampled peak during it, and ``ru_maxrss``
+   (``resource.getrusage``, the kernel's own lifetime peak) of the client and of each worker.
+
+Run from the repository root: ``python benchmarks/memory.py`` (about a minute).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from _common import ForeignCPU, PeakRSS, md_table, parser, wait_quiet, warm_worker, write_results
+
+MiB = 2.0**20
+#: Grids (rows x columns) and their common chunk shape.
+GRIDS = ((20, 50), (100, 100), (200, 500))
+CHUNKS = (20, 50)
+SMOKE_GRIDS = ((10, 10), (20, 20))
+SMOKE_CHUNKS = (10, 10)
+#: dask keeps its last ``distributed.admin.low-level-log-length`` (default 1000) batches of
+#: client -> scheduler messages, task arguments included, for debugging; the last run sets it to
+#: SHORT_LOG to show that this bounded log is the client's only growth.
+LOG_ENV = "DASK_DISTRIBUTED__ADMIN__LOW_LEVEL_LOG_LENGTH"
+SHORT_LOG = 100
+#: The cheap settings that make the 1e5 case affordable.
+TINY = dict(steps_per_period=16, transient_periods=4, sample_periods=16, max_period=4,
+            spectrum_samples_per_period=16, lle=True)
+
+
+def _start_sampler(dask_worker, interval: float = 0.01) -> int:
+    """On a worker: start a thread that records the process's peak RSS; returns RSS now."""
+    import threading
+
+    import psutil
+
+    proc = psutil.Process()
+    state = {"peak": proc.memory_info().rss, "stop": threading.Event()}
+
+    def run():
+        while not state["stop"].wait(interval):
+            state["peak"] = max(state["peak"], proc.memory_info().rss)
+
+    state["thread"] = threading.Thread(target=run, daemon=True, name="rss-sampler")
+    state["thread"].start()
+    dask_worker._gearatlas_rss = state
+    return state["peak"]
+
+
+def _stop_sampler(dask_worker) -> dict[str, int]:
+    """On a worker: stop the sampler; the sampled peak, ru_maxrss and RSS now (bytes)."""
+    import resource as _resource
+
+    import psutil
+
+    state = dask_worker._gearatlas_rss
+    state["stop"].set()
+    state["thread"].join()
+    rss = psutil.Process().memory_info().rss
+    return {"peak": max(state["peak"], rss),
+            "maxrss": _resource.getrusage(_resource.RUSAGE_SELF).ru_maxrss * 1024,
+            "rss": rss}
+
+
+def run_case(shape: tuple[int, int], chunks: tuple[int, int], result: Path) -> None:
+    """One grid, in this (fresh) process; writes its measurements to ``result`` (JSON)."""
+    import psutil
+    from distributed import Client
+
+    import catalogs  # noqa: F401  (imported by run_sweep; here so that 'before' includes it)
+    from pipeline import SweepSpec, run_sweep
+    from pipeline.run import local_cluster
+
+    tmp = tempfile.mkdtemp(prefix="gearatlas-mem-")
+    try:
+        spec = SweepSpec(
+            name="memory", model="sdof", store=os.path.join(tmp, "atlas.zarr"), chunks=chunks,
+            integration=TINY,
+            axes={"load": {"start": 0.02, "stop": 0.5, "num": shape[0]},
+                  "mesh_frequency": {"start": 0.3, "stop": 2.5, "num": shape[1]}})
+        warm_worker("sdof")
+        with local_cluster(2) as cluster, Client(cluster) as client:
+            client.wait_for_workers(2)
+            client.run(warm_worker, "sdof")
+            before_w = client.run(_start_sampler)
+            with PeakRSS() as client_rss:
+                summary = run_sweep(spec, scheduler=cluster.scheduler_address,
+                                    progress=False, report=False)
+            after_w = client.run(_stop_sampler)
+        if not summary.complete:
+            raise RuntimeError(summary.message())
+        doc = {
+            "shape": list(shape), "points": spec.size, "chunks": summary.chunks_total,
+            "seconds": summary.seconds,
+            "client": {"before": client_rss.baseline, "peak": client_rss.peak,
+                       "maxrss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+                       "after": psutil.Process().memory_info().rss},
+            "workers": [{"before": before_w[a], **after_w[a]} for a in sorted(after_w)],
+        }
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    result.write_text(json.dumps(doc), encoding="utf-8")
+
+
+def dask_log_length() -> int:
+    import dask
+    import distributed  # noqa: F401  (loads its config defaults)
+
+    return int(dask.config.get("distributed.admin.low-level-log-length"))
+
+
+def _pair(text: str) -> tuple[int, int]:
+    a, b = text.lower().split("x")
+    return int(a), int(b)
+
+
+def main(argv=None) -> int:
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--case", type=_pair, metavar="ROWSxCOLS", help=argparse_hidden())
+    p.add_argument("--chunks", type=_pair, metavar="ROWSxCOLS", help=argparse_hidden())
+    p.add_argument("--result", type=Path, help=argparse_hidden())
+    args = p.parse_args(argv)
+    if args.case is not None:  # the child process of one grid
+        run_case(args.case, args.chunks, args.result)
+        return 0
+    started = time.time()
+    busy = wait_quiet(args.wait_quiet) if args.wait_quiet > 0 else None
+    grids, chunks = (SMOKE_GRIDS, SMOKE_CHUNKS) if args.smoke else (GRIDS, CHUNKS)
+    cases = []
+    tmp = Path(tempfile.mkdtemp(prefix="gearatlas-mem-"))
+    try:
+        with ForeignCPU() as foreign:
+            runs = [(shape, None) for shape in grids]
+            runs += [(grids[-1], SHORT_LOG)] if not args.smoke else []
+            for shape, log_length in runs:
+                out = tmp / f"{shape[0]}x{shape[1]}-{log_length}.json"
+                cmd = [sys.executable, os.path.abspath(__file__), "--case",
+                       f"{shape[0]}x{shape[1]}", "--chunks", f"{chunks[0]}x{chunks[1]}",
+                       "--result", str(out)]
+                env = dict(os.environ)
+                if log_length is not None:
+                    env[LOG_ENV] = str(log_length)
+                subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env)
+                case = json.loads(out.read_text(encoding="utf-8"))
+                case["log_length"] = log_length
+                cases.append(case)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+    def each(case, key):
+        return " / ".join(f"{w[key] / MiB:.0f}" for w in case["workers"])
+
+    rows = []
+    for c in cases:
+        cl = c["client"]
+        label = f"{c['shape'][0]} x {c['shape'][1]}"
+        if c["log_length"] is not None:
+            label += f" (dask message log {c['log_length']})"
+        rows.append([label, c["points"], c["chunks"], c["seconds"], c["points"] / c["seconds"],
+                     cl["before"] / MiB, cl["peak"] / MiB, (cl["peak"] - cl["before"]) / MiB,
+                     cl["maxrss"] / MiB, each(c, "before"), each(c, "peak")])
+    table = md_table(["grid", "points", "chunks", "sweep (s)", "points/s",
+                      "client RSS before (MiB)", "client peak in sweep (MiB)",
+                      "client growth (MiB)", "client ru_maxrss (MiB)",
+                      "worker RSS before (MiB)", "worker peak (MiB)"], rows)
+    default_cases = [c for c in cases if c["log_length"] is None]
+    first, last = default_cases[0], default_cases[-1]
+    short = cases[-1]  # the short-log run (in the smoke run: the last grid)
+    grow_client = (last["client"]["peak"] - first["client"]["peak"]) / MiB
+    grow_worker = (max(w["peak"] for w in last["workers"])
+                   - max(w["peak"] for w in first["workers"])) / MiB
+    ratio = last["points"] / first["points"]
+    short_growth = (short["client"]["peak"] - short["client"]["before"]) / MiB
+    verdict = (
+        f"From {first['points']} to {last['points']} points ({ratio:.0f}x the grid) the "
+        f"client's peak RSS changes by {grow_client:+.1f} MiB and the largest worker peak by "
+        f"{grow_worker:+.1f} MiB. Results are streamed: each chunk is written when it arrives "
+        "and at most max_in_flight chunks are held. What the client does grow by is dask's "
+        f"debugging log of the last {dask_log_length()} client -> scheduler message batches "
+        "(`distributed.admin.low-level-log-length`, task arguments included), which stops "
+        f"growing after about that many tasks: with the log cut to {SHORT_LOG} "
+        f"({LOG_ENV}={SHORT_LOG}, last row) the {short['points']}-point client grows by "
+        f"{short_growth:+.1f} MiB during the sweep.")
+    figures = {"cases": cases, "client_peak_growth_mib": grow_client,
+               "worker_peak_growth_mib": grow_worker,
+               "client_growth_short_log_mib": short_growth}
+    notes = [
+        "model sdof (the single-DOF gear oscillator) with tiny settings to make 1e5 points "
+        "affordable: " + ", ".join(f"{k}={v}" for k, v in TINY.items()),
+        "axes load (0.02..0.5) x mesh_frequency (0.3..2.5); every grid has the same chunk "
+        f"shape {chunks[0]} x {chunks[1]} ({chunks[0] * chunks[1]} points per task), so it "
+        "differs only in its number of chunks",
+        "each grid in a fresh process with its own 2-worker loopback cluster; run_sweep with "
+        "its default max_in_flight (2 x worker threads = 4 chunks)",
+        "'before' = RSS after start-up, imports (catalogs, zarr, xarray) and kernel warm-up, "
+        "just before run_sweep; 'peak' = "
+        "maximum of 10 ms psutil samples during the sweep; client ru_maxrss = lifetime peak "
+        "from getrusage; worker figures are 'worker 1 / worker 2'",
+        "a worker's own ru_maxrss is not shown: on Linux a process started by fork/vfork + "
+        "exec (multiprocessing spawn) inherits its parent's high-water mark, so it reports "
+        "the client's RSS at spawn time, not the worker's",
+        "the client process also hosts the dask scheduler (LocalCluster)",
+    ]
+    if busy is not None:
+        notes.append(f"CPUs {100 * busy:.0f} % busy just before the start")
+    write_results(args.out, "memory", title="Memory: peak RSS vs grid size",
+                  sections=[("Peak RSS", table + "\n\n" + verdict)], notes=notes,
+                  figures=figures, started=started, foreign=foreign.as_dict(),
+                  smoke=args.smoke)
+    return 0
+
+
+def argparse_hidden():
+    import argparse
+
+    return argparse.SUPPRESS
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,316 @@
+"""Scaling: the same sweep on 1 and 2 workers through the pipeline, against the bare kernel.
+
+Issue 5: "the same sweep on 1 and 2 workers: speed-up >= 1.8x; end-to-end sweep throughput
+(dask + zarr included) >= 90% of the workers x single-core kernel throughput". Measured side by
+side in one run, interleaved (kernel, 1 worker, 2 workers, repeated; the best of each kept):
+
+- kernel: ``workers.run_chunk`` on the sweep's own chunks, one after another in this process
+  (numba warm): the single-core kernel throughput;
+- N workers: ``pipeline.run_sweep`` into a fresh zarr store in a temporary directory, on a
+  loopback ``LocalCluster`` of N single-threaded worker processes started (and warmed) before
+  the clock starts, passed by ``scheduler=``. The time is ``run_sweep``'s own wall time: spec
+  checks, lock, store creation, submission, streaming every result into the store.
+- cold: the same through ``run_sweep(workers=N)`` as ``gearatlas submit --workers N`` does,
+  cluster start-up and worker warm-up included (once, for information).
+
+A second part runs a sweep at the default integration settings on 2 workers, to give the
+per-point cost and the store size (apparent bytes and disk usage per point) that the README's
+1000 x 1000 arithmetic uses.
+
+Run from the repository root: ``python benchmarks/scaling.py`` (a few minutes).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import time
+
+import numpy as np
+from _common import ForeignCPU, md_table, parser, wait_quiet, warm_worker, write_results
+
+import workers
+from pipeline import SweepSpec, plan_chunks, run_sweep
+
+REDUCED = dict(steps_per_period=256, transient_periods=100, sample_periods=64, max_period=16)
+SMOKE = dict(steps_per_period=32, transient_periods=8, sample_periods=16, max_period=4,
+             spectrum_samples_per_period=16)
+
+
+def make_spec(name: str, store: str, shape: tuple[int, int], chunks: tuple[int, int],
+              integration: dict | None) -> SweepSpec:
+    """A support_stiffness (log 1e8..1e10) x mesh_frequency (0.3..2.5) sweep of gear6dof."""
+    return SweepSpec(
+        name=name, model="gear6dof", store=store, chunks=chunks, integration=integration or {},
+        axes={"support_stiffness": {"start": 1e8, "stop": 1e10, "num": shape[0],
+                                    "spacing": "log"},
+              "mesh_frequency": {"start": 0.3, "stop": 2.5, "num": shape[1]}})
+
+
+def kernel_seconds(spec: SweepSpec) -> float:
+    """Seconds to compute every chunk of ``spec`` with run_chunk in this process."""
+    t0 = time.perf_counter()
+    for chunk in plan_chunks(spec):
+        workers.run_chunk(spec.model, spec.resolved_params, chunk.varying(),
+                          integration=spec.integration, thresholds=spec.thresholds)
+    return time.perf_counter() - t0
+
+
+def store_bytes(path: str) -> tuple[int, int, int, int]:
+    """(apparent bytes of chunk data, apparent bytes of all files, disk bytes, files)."""
+    data = total = disk = files = 0
+    for root, _, names in os.walk(path):
+        for n in names:
+            st = os.stat(os.path.join(root, n))
+            files += 1
+            total += st.st_size
+            disk += st.st_blocks * 512
+            if n != "zarr.json":
+                data += st.st_size
+    return data, total, disk, files
+
+
+def raw_bytes_per_point(model: str, integration: workers.Integration) -> int:
+    """Uncompressed bytes per grid point of every stored variable (from the schema)."""
+    from catalogs import VARIABLES
+    from catalogs._schema import extra_dim_sizes
+
+    extra = extra_dim_sizes(model, integration)
+    return sum(np.dtype(v.dtype).itemsize * (extra[v.extra_dim] if v.extra_dim else 1)
+               for v in VARIABLES.values())
+
+
+class Workers:
+    """A started, warmed loopback cluster of ``n`` single-threaded worker processes."""
+
+    def __init__(self, n: int):
+        from distributed import Client
+
+        from pipeline.run import local_cluster
+
+        self.cluster = local_cluster(n)
+        self.client = Client(self.cluster)
+        self.client.wait_for_workers(n)
+        self.client.run(warm_worker, "gear6dof")
+        self.address = self.cluster.scheduler_address
+
+    def close(self):
+        self.client.close()
+        self.cluster.close()
+
+
+def timed_sweep(spec: SweepSpec, cluster: Workers | None = None,
+                **kw) -> tuple[float, float, float, str]:
+    """Run ``spec`` through run_sweep (on ``cluster`` when given).
+
+    Returns (wall seconds, client CPU seconds, summed in-task compute seconds of the workers,
+    summary message head); compute is NaN without ``cluster``.
+    """
+    from distributed import get_task_stream
+
+    c0 = time.process_time()
+    compute = np.nan
+    if cluster is None:
+        summary = run_sweep(spec, progress=False, report=False, **kw)
+    else:
+        with get_task_stream(client=cluster.client) as stream:
+            summary = run_sweep(spec, scheduler=cluster.address, progress=False, report=False,
+                                **kw)
+        compute = sum(ss["stop"] - ss["start"] for task in stream.data
+                      for ss in task.get("startstops", ()) if ss.get("action") == "compute")
+    cpu = time.process_time() - c0
+    if not summary.complete:
+        raise RuntimeError(f"sweep {spec.name!r} did not complete: {summary.message()}")
+    return summary.seconds, cpu, compute, summary.message().splitlines()[0]
+
+
+def _compute_chunks(model, params, varyings, integration, thresholds) -> float:
+    """Pool task: run_chunk on each of ``varyings`` in turn; the seconds it took."""
+    t0 = time.perf_counter()
+    for v in varyings:
+        workers.run_chunk(model, params, v, integration=integration, thresholds=thresholds)
+    return time.perf_counter() - t0
+
+
+def _warm_process(pause: float) -> int:
+    warm_worker("gear6dof")
+    time.sleep(pause)  # so that the other pool process takes the next warm-up task
+    return os.getpid()
+
+
+def kernel_pair_seconds(spec: SweepSpec, pool) -> float:
+    """Wall seconds of the sweep's chunks split over two bare processes (no dask, no zarr)."""
+    chunks = [c.varying() for c in plan_chunks(spec)]
+    halves = [chunks[0::2], chunks[1::2]]
+    t0 = time.perf_counter()
+    futures = [pool.submit(_compute_chunks, spec.model, spec.resolved_params, h,
+                           spec.integration, spec.thresholds) for h in halves]
+    for f in futures:
+        f.result()
+    return time.perf_counter() - t0
+
+
+def main(argv=None) -> int:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--repeats", type=int, default=2, help="interleaved rounds (best kept)")
+    args = p.parse_args(argv)
+    started = time.time()
+    busy = wait_quiet(args.wait_quiet) if args.wait_quiet > 0 else None
+    if args.smoke:
+        shape, chunks, integ, repeats = (4, 8), (2, 4), SMOKE, 1
+        dshape, dchunks, dinteg = (2, 4), (2, 2), SMOKE
+    else:
+        shape, chunks, integ, repeats = (16, 64), (4, 16), REDUCED, max(1, args.repeats)
+        dshape, dchunks, dinteg = (8, 32), (4, 8), None
+    tmp = tempfile.mkdtemp(prefix="gearatlas-bench-")
+    inf = float("inf")
+    best = {"kernel": inf, "pair": inf, 1: inf, 2: inf}
+    client_cpu, compute = {}, {}
+    heads = {}
+    try:
+        with ForeignCPU() as foreign:
+            probe = make_spec("probe", os.path.join(tmp, "probe.zarr"), shape, chunks, integ)
+            warm_worker("gear6dof")  # numba warm in this process
+            pool = ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn"))
+            clusters = {}
+            try:
+                for _ in range(2):
+                    list(pool.map(_warm_process, [0.3, 0.3]))
+                clusters = {n: Workers(n) for n in (1, 2)}
+                for n, c in clusters.items():  # imports and first-write costs out of the way
+                    warm = make_spec(f"warm{n}", os.path.join(tmp, f"warm{n}.zarr"),
+                                     shape, shape, SMOKE)
+                    timed_sweep(warm, c)
+                for r in range(repeats):
+                    best["kernel"] = min(best["kernel"], kernel_seconds(probe))
+                    best["pair"] = min(best["pair"], kernel_pair_seconds(probe, pool))
+                    for n in (1, 2):
+                        spec = make_spec(f"w{n}r{r}", os.path.join(tmp, f"w{n}r{r}.zarr"),
+                                         shape, chunks, integ)
+                        sec, cpu, comp, heads[n] = timed_sweep(spec, clusters[n])
+                        if sec < best[n]:
+                            best[n], client_cpu[n], compute[n] = sec, cpu, comp
+                # default settings: per-point cost and store size
+                dspec = make_spec("default", os.path.join(tmp, "default.zarr"), dshape,
+                                  dchunks, dinteg)
+                dsec, _, dcomp, dhead = timed_sweep(dspec, clusters[2])
+            finally:
+                pool.shutdown()
+                for n in sorted(clusters, reverse=True):  # LIFO: each restores the log level
+                    clusters[n].close()
+            cold = {}
+            if not args.smoke:  # cluster start-up takes seconds: not in the smoke run
+                for n in (1, 2):
+                    spec = make_spec(f"cold{n}", os.path.join(tmp, f"cold{n}.zarr"), shape,
+                                     chunks, integ)
+                    cold[n] = timed_sweep(spec, workers=n)[0]
+        sizes = {}
+        for label, path, spec in (("reduced", os.path.join(tmp, "w2r0.zarr"), probe),
+                                  ("default", dspec.store, dspec)):
+            data, total, disk, files = store_bytes(path)
+            sizes[label] = dict(points=spec.size, data=data, total=total, disk=disk,
+                                files=files, raw=raw_bytes_per_point("gear6dof",
+                                                                     spec.integration),
+                                chunks=len(plan_chunks(spec)),
+                                sample_periods=spec.integration.sample_periods)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+    n_points = probe.size
+    kern_rate = n_points / best["kernel"]
+    pair_rate = n_points / best["pair"]
+    rate = {n: n_points / best[n] for n in (1, 2)}
+    speedup = best[1] / best[2]
+    eff = {n: rate[n] / (n * kern_rate) for n in (1, 2)}
+    rows = [
+        ["kernel: run_chunk in this process", 1, best["kernel"], kern_rate, "", "100 %", "",
+         "", ""],
+        ["kernel: 2 bare processes side by side", 2, best["pair"], pair_rate,
+         f"{best['kernel'] / best['pair']:.2f}x", f"{100 * pair_rate / (2 * kern_rate):.1f} %",
+         "", "", ""],
+    ]
+    for n in (1, 2):
+        rows.append([f"pipeline, warm cluster of {n}", n, best[n], rate[n],
+                     f"{best[1] / best[n]:.2f}x", f"{100 * eff[n]:.1f} %",
+                     f"{compute[n]:.2f}", f"{100 * compute[n] / (n * best[n]):.0f} %",
+                     f"{client_cpu[n]:.2f}"])
+    for n, sec in cold.items():
+        rows.append([f"pipeline, cold (`--workers {n}`)", n, sec, n_points / sec,
+                     f"{cold[1] / sec:.2f}x", f"{100 * n_points / sec / (n * kern_rate):.1f} %",
+                     "", "", ""])
+    table = md_table(["run", "workers", "wall (s)", "points/s", "speed-up vs 1",
+                      "of workers x kernel", "worker compute (s)", "worker busy",
+                      "client CPU (s)"], rows)
+    verdict = (
+        f"Speed-up 1 -> 2 workers: **{speedup:.2f}x** (target >= 1.8x). End-to-end "
+        f"throughput on 2 workers: **{100 * eff[2]:.1f} %** of 2 x the single-core kernel "
+        f"throughput (target >= 90 %); on 1 worker {100 * eff[1]:.1f} %. Two bare kernel "
+        f"processes side by side reach {best['kernel'] / best['pair']:.2f}x: the ceiling this "
+        f"machine allows; the pipeline on 2 workers reaches "
+        f"{100 * rate[2] / pair_rate:.1f} % of it. The worker compute column is the summed "
+        "in-task time from the dask task stream: above the kernel's wall time it shows the "
+        "tasks themselves ran slower (shared cores), not that dask or zarr added time.")
+    d_rate = dspec.size / dsec
+    srows = []
+    for label, s in sizes.items():
+        srows.append([f"{label} (sample_periods={s['sample_periods']})", s["points"],
+                      s["chunks"], s["raw"], s["data"] / s["points"], s["total"] / s["points"],
+                      s["disk"] / s["points"], s["files"], s["raw"] * s["points"] / s["data"]])
+    stable = md_table(["sweep", "points", "chunks", "raw bytes/point (schema)",
+                       "stored chunk bytes/point", "all files bytes/point",
+                       "disk bytes/point", "files", "compression ratio"], srows)
+    dcost = (f"Default integration settings ({dshape[0]} x {dshape[1]} grid, chunks "
+             f"{dchunks[0]} x {dchunks[1]}, 2 warm workers): {dsec:.2f} s end to end, "
+             f"{d_rate:.1f} points/s, i.e. {2 / d_rate * 1e3:.1f} ms of a core per point "
+             f"including dask and zarr ({1e3 * dcomp / dspec.size:.1f} ms of in-task compute "
+             "per point).")
+    figures = {
+        "points": n_points, "kernel_points_per_s": kern_rate,
+        "kernel_pair_points_per_s": pair_rate,
+        "pipeline_points_per_s_1": rate[1], "pipeline_points_per_s_2": rate[2],
+        "speedup_2_vs_1": speedup, "efficiency_1": eff[1], "efficiency_2": eff[2],
+        "worker_compute_s_1": compute[1], "worker_compute_s_2": compute[2],
+        "cold_seconds": cold,
+        "default_points_per_s_2": d_rate, "default_core_ms_per_point": 2e3 / d_rate,
+        "default_compute_ms_per_point": 1e3 * dcomp / dspec.size,
+        "store": sizes,
+    }
+    notes = [
+        f"sweep: gear6dof default parameters, support_stiffness (log 1e8..1e10 N/m, "
+        f"{shape[0]}) x mesh_frequency (0.3..2.5, {shape[1]}) = {n_points} points, chunks "
+        f"{chunks[0]} x {chunks[1]} ({len(plan_chunks(probe))} tasks)",
+        "integration (scaling part): " + ", ".join(
+            f"{k}={v}" for k, v in probe.integration.as_dict().items()
+            if k in ("steps_per_period", "transient_periods", "sample_periods", "max_period",
+                     "lle")) + " (reduced periods; the default is 500 + 256)",
+        f"best of {repeats} interleaved rounds (kernel, kernel pair, 1 worker, 2 workers); "
+        "each pipeline round writes a new store",
+        "the machine has 2 cores: with 2 workers the client (which also hosts the scheduler "
+        "and writes the store) shares them with the workers; its CPU time is the 'client CPU' "
+        "column",
+        "warm cluster: pipeline.run.local_cluster(N) (one thread per worker process, "
+        "127.0.0.1) started and its workers warmed (numba kernel loaded) before the clock; "
+        "the time is run_sweep's own (lock, store creation, submission, every write); cold: "
+        "run_sweep(workers=N), which starts and stops the cluster inside the timing",
+        "store sizes: apparent size of the chunk files, of all files (with zarr.json "
+        "metadata), and disk usage (allocated blocks) of a 2-worker store; zarr v3 default "
+        "codecs (bytes + zstd level 0)",
+        f"last summaries: {heads.get(2, '')}; default: {dhead}",
+    ]
+    if busy is not None:
+        notes.append(f"CPUs {100 * busy:.0f} % busy just before the start")
+    write_results(args.out, "scaling", title="Scaling: 1 and 2 workers, end to end",
+                  sections=[("Throughput and speed-up", table + "\n\n" + verdict),
+                            ("Per-point cost at the default settings", dcost),
+                            ("Store size", stable)],
+                  notes=notes, figures=figures, started=started, foreign=foreign.as_dict(),
+                  smoke=args.smoke)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

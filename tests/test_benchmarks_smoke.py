@@ -1,0 +1,92 @@
+"""The benchmark scripts run (``--smoke``) and write their tables; their speed is not judged."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+BENCH = REPO / "benchmarks"
+
+
+def _run(script: str, out: Path, *extra: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.run([sys.executable, str(BENCH / script), "--smoke", "--out", str(out),
+                           *extra], cwd=REPO, env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, f"{script} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    return proc
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory) -> Path:
+    """Each script's smoke run, all into one directory (they take seconds each)."""
+    out = tmp_path_factory.mktemp("bench")
+    for script in ("batching.py", "scaling.py", "memory.py"):
+        _run(script, out)
+    return out
+
+
+def _doc(out: Path, name: str) -> tuple[str, dict]:
+    md = (out / f"{name}.md").read_text(encoding="utf-8")
+    doc = json.loads((out / f"{name}.json").read_text(encoding="utf-8"))
+    # every table states the machine, the date and the command that made it
+    assert "nproc" in md and "- date: " in md
+    assert f"`python benchmarks/{name}.py --smoke --out {out}`" in md
+    assert doc["smoke"] is True and doc["machine"]["nproc"] >= 1
+    return md, doc
+
+
+def test_batching_table(results):
+    md, doc = _doc(results, "batching")
+    fig = doc["figures"]
+    assert fig["points"] == 2 * 8 and fig["sizes"] == [1, 4, 16]  # the smoke grid and sizes
+    for size in fig["sizes"]:
+        row = fig[f"chunk_{size}"]
+        assert row["in_process_points_per_s"] > 0 and row["dask_points_per_s"] > 0
+        assert f"| {size} | {16 // size} |" in md  # size, number of tasks
+    assert fig["noop_task_ms"] > 0
+
+
+def test_scaling_table(results):
+    md, doc = _doc(results, "scaling")
+    fig = doc["figures"]
+    assert fig["points"] == 4 * 8
+    for key in ("kernel_points_per_s", "pipeline_points_per_s_1", "pipeline_points_per_s_2",
+                "speedup_2_vs_1", "efficiency_2"):
+        assert fig[key] > 0, key
+    # raw bytes per gear6dof point with 16 Poincare samples, from the ChunkResult contract:
+    # int8 regime + int16 period + 7 float64 scalars + int32 transient + int8 status = 64,
+    # poincare 16 x 8, two spectral-line arrays 5 x 8 each, two 10-component states x 8
+    assert fig["store"]["default"]["raw"] == 64 + 16 * 8 + 2 * 5 * 8 + 2 * 10 * 8
+    assert fig["store"]["default"]["points"] == 2 * 4
+    assert "| pipeline, warm cluster of 2 | 2 |" in md and "## Store size" in md
+
+
+def test_memory_table(results):
+    md, doc = _doc(results, "memory")
+    cases = doc["figures"]["cases"]
+    assert [c["points"] for c in cases] == [100, 400]
+    for c in cases:
+        assert len(c["workers"]) == 2  # one entry per worker of the 2-worker cluster
+        assert c["client"]["peak"] >= c["client"]["before"] > 0
+        assert all(w["peak"] >= w["before"] > 0 for w in c["workers"])
+    assert "| 20 x 20 | 400 | 4 |" in md  # 400 points in 10 x 10 chunks
+
+
+def test_run_all_summary(results):
+    proc = subprocess.run([sys.executable, str(BENCH / "run_all.py"), "--summary-only",
+                           "--out", str(results)], cwd=REPO, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    summary = (results / "summary.md").read_text(encoding="utf-8")
+    for source in ("batching.md", "scaling.md", "memory.md"):
+        assert source in summary
+    assert "speed-up, 2 workers vs 1" in summary and "Machine:" in summary
+    for name in ("batching", "scaling", "memory"):
+        assert f"`python benchmarks/{name}.py --smoke --out {results}` (smoke)" in summary
