@@ -170,7 +170,8 @@ def _coerce(info: ParameterInfo, value: Any) -> Any:
     if rule == "interval":
         lo, hi = info.bounds
         if not lo < out < hi:
-            raise InputError(f"{name}={value!r} must lie in ({lo:g}, {hi:g}) {info.unit}")
+            raise InputError(f"{name}={value!r} must lie in ({lo:g}, {hi:g}) {info.unit}; "
+                             f"give a value between {lo:g} and {hi:g}, e.g. {info.default!r}")
     return out
 
 
