@@ -144,10 +144,17 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
     progress : bool
         Show a progress bar on stderr (points, rate, ETA, regime counts so far).
     max_in_flight : int, optional
-        Chunks submitted but not yet written; default twice the cluster's worker threads. Bounds
-        client and worker memory whatever the grid size.
+        Chunks submitted but not yet written; default twice the worker threads the scheduler
+        knows (read again after every result, so late-joining workers are used). Bounds client
+        and worker memory whatever the grid size.
     report : bool
         Print :meth:`SweepSummary.message` (where the atlas is, how to open it) at the end.
+
+    Other Parameters
+    ----------------
+    _after_write : callable, optional
+        Hook for tests: called as ``_after_write(chunk, summary)`` after each chunk is stored
+        (an exception raised there interrupts the run like a crash of the client would).
 
     Returns
     -------
