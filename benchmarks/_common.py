@@ -171,7 +171,9 @@ def write_results(out: Path, name: str, *, title: str, sections: Sequence[tuple[
         parts.append(
             f"- other processes on the machine used {foreign['core_seconds']:.1f} core-seconds "
             f"during the {foreign['seconds']:.0f} s run ({100 * foreign['fraction']:.0f} % of "
-            f"the {mach['nproc']} cores); figures taken while the machine was shared are low")
+            f"the {mach['nproc']} cores; this benchmark used {foreign['own_core_seconds']:.1f}, "
+            f"the hypervisor stole {foreign['steal_seconds']:.1f}); figures taken while the "
+            "machine was shared are low")
     text = "\n".join(parts) + "\n"
     md = out / f"{name}.md"
     md.write_text(text, encoding="utf-8")
@@ -184,94 +186,81 @@ def write_results(out: Path, name: str, *, title: str, sections: Sequence[tuple[
     return md
 
 
-def _own_tree() -> set[int]:
+def _own_cpu_seconds() -> float:
+    """CPU seconds of this process and all its descendants, alive or already reaped."""
+    import resource
+
     import psutil
 
-    me = psutil.Process()
-    pids = {me.pid}
+    total = 0.0
+    for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN):
+        ru = resource.getrusage(who)
+        total += ru.ru_utime + ru.ru_stime
     with contextlib.suppress(psutil.Error):
-        pids.update(c.pid for c in me.children(recursive=True))
-    return pids
+        for child in psutil.Process().children(recursive=True):
+            with contextlib.suppress(psutil.Error):
+                ct = child.cpu_times()
+                # its own time, and that of its descendants it has reaped already
+                total += ct.user + ct.system + ct.children_user + ct.children_system
+    return total
 
 
-def _foreign_times(mine: set[int]) -> dict[int, float]:
-    """CPU seconds so far of every process that is not this benchmark or its children."""
+def _system_cpu_seconds() -> tuple[float, float]:
+    """(busy CPU seconds of the whole machine so far, stolen by the hypervisor so far)."""
     import psutil
 
-    out = {}
-    for proc in psutil.process_iter(["pid", "cpu_times", "ppid"]):
-        try:
-            if proc.pid in mine or proc.pid == 0:
-                continue
-            ct = proc.info["cpu_times"]
-            if ct is None:
-                continue
-            out[proc.pid] = ct.user + ct.system
-        except psutil.Error:
-            continue
-    return out
+    t = psutil.cpu_times()
+    idle = t.idle + getattr(t, "iowait", 0.0)
+    steal = getattr(t, "steal", 0.0)
+    return sum(t) - idle - steal - getattr(t, "guest", 0.0) - getattr(t, "guest_nice", 0.0), steal
 
 
 class ForeignCPU:
-    """CPU time used by other processes (not this one or its children) between start and stop.
+    """CPU time used by other processes (not this one or its descendants) between enter and exit.
 
-    Processes that start and end in between are missed, so this is a lower bound. Children of
-    this process are recognised by walking the process tree at start and at stop; a sampling
-    thread catches the worker processes of clusters started and closed meanwhile.
+    Computed as the machine's busy CPU time (``/proc/stat`` via psutil) minus this process
+    tree's own (getrusage of itself and of its reaped children, plus the CPU times of its live
+    descendants), so short-lived processes of others count too. ``steal_seconds`` is the time
+    the hypervisor gave to other virtual machines.
     """
 
-    def __init__(self, interval: float = 0.5):
-        self.interval = interval
-        self._mine: set[int] = set()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-
-    def _watch(self):
-        while not self._stop.wait(self.interval):
-            with contextlib.suppress(Exception):
-                self._mine |= _own_tree()
-
     def __enter__(self) -> ForeignCPU:
-        self._mine = _own_tree()
         self._t0 = time.perf_counter()
-        self._before = _foreign_times(self._mine)
-        self._thread = threading.Thread(target=self._watch, daemon=True)
-        self._thread.start()
+        self._busy0, self._steal0 = _system_cpu_seconds()
+        self._own0 = _own_cpu_seconds()
         return self
 
     def __exit__(self, *exc) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join()
-        self._mine |= _own_tree()
-        after = _foreign_times(self._mine)
+        own = _own_cpu_seconds() - self._own0
+        busy, steal = _system_cpu_seconds()
         self.seconds = time.perf_counter() - self._t0
-        core_s = 0.0
-        for pid, t in after.items():
-            if pid in self._mine:
-                continue
-            # a process that is new since the start counts with its whole CPU time
-            core_s += t - self._before.get(pid, 0.0) if pid in self._before else t
-        self.core_seconds = max(core_s, 0.0)
+        self.core_seconds = max(busy - self._busy0 - own, 0.0)
+        self.own_core_seconds = own
+        self.steal_seconds = steal - self._steal0
 
     def as_dict(self) -> dict[str, float]:
         ncores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
             os.cpu_count() or 1)
         return {"core_seconds": self.core_seconds, "seconds": self.seconds,
-                "fraction": self.core_seconds / max(self.seconds * ncores, 1e-9)}
+                "fraction": self.core_seconds / max(self.seconds * ncores, 1e-9),
+                "own_core_seconds": self.own_core_seconds, "steal_seconds": self.steal_seconds}
 
 
-def wait_quiet(max_wait: float, *, busy: float = 0.15, window: float = 2.0) -> float:
-    """Wait up to ``max_wait`` s until the machine's CPUs are at most ``busy`` (0..1) busy.
+def wait_quiet(max_wait: float, *, busy: float = 0.1, window: float = 3.0,
+               windows: int = 2) -> float:
+    """Wait up to ``max_wait`` s until the machine's CPUs are at most ``busy`` (0..1) busy
+    over ``windows`` consecutive windows of ``window`` s.
 
     Returns the busy fraction of the last window.
     """
     import psutil
 
     deadline = time.monotonic() + max_wait
+    quiet = 0
     while True:
         frac = psutil.cpu_percent(interval=window) / 100.0
-        if frac <= busy or time.monotonic() >= deadline:
+        quiet = quiet + 1 if frac <= busy else 0
+        if quiet >= windows or time.monotonic() >= deadline:
             return frac
         print(f"waiting for a quiet machine: CPUs {100 * frac:.0f} % busy", file=sys.stderr,
               flush=True)

@@ -111,7 +111,9 @@ def through_dask(points, sizes, integration, repeats):
 
 
 def main(argv=None) -> int:
-    args = parser(__doc__.splitlines()[0]).parse_args(argv)
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--repeats", type=int, default=3, help="passes per chunk size (best kept)")
+    args = p.parse_args(argv)
     started = time.time()
     busy = wait_quiet(args.wait_quiet) if args.wait_quiet > 0 else None
     if args.smoke:
@@ -120,7 +122,7 @@ def main(argv=None) -> int:
                                           sample_periods=16, max_period=4,
                                           spectrum_samples_per_period=16)
     else:
-        sizes, grid, repeats = SIZES, (4, 64), 2
+        sizes, grid, repeats = SIZES, (4, 64), max(1, args.repeats)
         integration = workers.Integration(transient_periods=100, sample_periods=64,
                                           max_period=16)
     points = _points(*grid)
