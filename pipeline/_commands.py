@@ -1,4 +1,4 @@
-"""The pipeline's subcommands: ``submit``, ``status``, ``cluster`` and ``demo``."""
+"""The pipeline's subcommands: ``submit``, ``status`` and ``cluster``."""
 
 from __future__ import annotations
 
@@ -49,14 +49,6 @@ def _cmd_submit(args: argparse.Namespace) -> int:
     from .spec import load_spec
 
     return _run(load_spec(args.spec, store=args.store), args)
-
-
-def _cmd_demo(args: argparse.Namespace) -> int:
-    from ._demo import DEMO_SPEC
-    from .spec import parse_spec
-
-    spec = parse_spec(DEMO_SPEC, store=args.store, source="the built-in demo spec")
-    return _run(spec, args)
 
 
 def _cmd_status(args: argparse.Namespace) -> int:
@@ -123,7 +115,7 @@ def _cmd_cluster(args: argparse.Namespace) -> int:
 
 
 def register(subparsers) -> None:
-    """Add ``submit``, ``status``, ``cluster`` and ``demo`` to the ``gearatlas`` parser."""
+    """Add ``submit``, ``status`` and ``cluster`` to the ``gearatlas`` parser."""
     p = subparsers.add_parser("submit", help="compute a sweep (only the chunks not yet stored)",
                               description="Compute the sweep of a TOML spec into its zarr store: "
                               "resumes an interrupted sweep, refuses a different spec under an "
@@ -131,12 +123,6 @@ def register(subparsers) -> None:
     p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec")
     _add_run_options(p)
     p.set_defaults(func=_cmd_submit)
-
-    p = subparsers.add_parser("demo", help="compute the small demo sweep (about a minute)",
-                              description="The demo sweep of examples/demo.toml: support "
-                              "stiffness by mesh frequency of the default gear6dof model.")
-    _add_run_options(p)
-    p.set_defaults(func=_cmd_demo)
 
     p = subparsers.add_parser("status", help="chunks done / total and regime counts of sweeps")
     p.add_argument("store", metavar="STORE", help="the zarr store")

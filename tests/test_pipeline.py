@@ -12,7 +12,7 @@ import xarray as xr
 from distributed import LocalCluster
 
 import workers
-from pipeline import SweepSpec, load_spec, parse_spec, plan_chunks, run_sweep
+from pipeline import SweepSpec, load_spec, plan_chunks, run_sweep
 from pipeline.cli import main
 from workers import InputError, Integration
 
@@ -204,23 +204,8 @@ def test_run_argument_errors(tmp_path, monkeypatch):
     assert os.listdir(tmp_path) == []
 
 
-def test_demo_spec_is_the_example_and_small(monkeypatch, tmp_path):
-    from pipeline import run as run_module
-    from pipeline._demo import DEMO_SPEC
-
+def test_demo_spec_is_a_small_default_gear_sweep(tmp_path):
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    with open(os.path.join(root, "examples", "demo.toml"), encoding="utf-8") as fh:
-        assert fh.read() == DEMO_SPEC
     spec = load_spec(os.path.join(root, "examples", "demo.toml"), store=tmp_path / "d.zarr")
     assert spec.model == "gear6dof" and spec.axis_names == ("support_stiffness", "mesh_frequency")
     assert spec.axes[0].spacing == "log" and spec.size <= 6000
-    seen = {}
-
-    def fake_run(spec, **kw):
-        seen["spec"] = spec
-        return run_module.SweepSummary(store=spec.store, name=spec.name, shape=spec.shape,
-                                       chunks_total=1, chunks_before=1)
-
-    monkeypatch.setattr(run_module, "run_sweep", fake_run)
-    assert main(["demo", "--store", str(tmp_path / "d.zarr"), "--no-progress"]) == 0
-    assert seen["spec"] == spec and seen["spec"].fingerprint == parse_spec(DEMO_SPEC).fingerprint

@@ -39,9 +39,9 @@ class Integration:
         At least ``2 * max_period``.
     max_period : int
         Largest subharmonic order n searched for in the Poincare section.
-    spectrum_samples_per_period : int
+    spectrum_samples_per_period : int or None
         DTE samples per mesh period kept for the spectrum and the time history; divides
-        ``steps_per_period``.
+        ``steps_per_period``. Default (None): ``min(64, steps_per_period)``.
     lle : bool
         Compute the largest Lyapunov exponent (two-trajectory Benettin method).
     lle_perturbation : float
@@ -59,7 +59,7 @@ class Integration:
     transient_periods: int = 500
     sample_periods: int = 256
     max_period: int = 32
-    spectrum_samples_per_period: int = 64
+    spectrum_samples_per_period: int | None = None
     lle: bool = True
     lle_perturbation: float = 1e-8
     adaptive_transient: bool = False
@@ -77,6 +77,9 @@ class Integration:
             raise InputError(
                 f"sample_periods={self.sample_periods!r} must be at least 2 * max_period = "
                 f"{2 * self.max_period}; raise sample_periods or lower max_period")
+        if self.spectrum_samples_per_period is None:
+            object.__setattr__(self, "spectrum_samples_per_period",
+                               min(64, self.steps_per_period))
         _check_int("spectrum_samples_per_period", self.spectrum_samples_per_period, 1)
         if self.steps_per_period % self.spectrum_samples_per_period:
             raise InputError(
@@ -150,7 +153,7 @@ def _parse_setting(cls, name: str, value: Any) -> Any:
             if low in ("0", "false", "no", "off"):
                 return False
             raise ValueError
-        if ftype == "int":
+        if ftype.startswith("int"):
             return int(text)
         return float(text)
     except ValueError:
