@@ -4,7 +4,10 @@ Private: arrays and scalars in, preallocated outputs filled in place, an integer
 The step ``h = T / N`` divides the mesh period ``T = 2 pi / Omega`` exactly, and the periodic
 coefficients are read from a per-point table at the half-step phases by integer index
 (``2 i``, ``2 i + 1``, ``2 i + 2``), never from an accumulated float time, so a coefficient switch
-that falls on a step boundary always lands on the same side.
+that falls on a step boundary always lands on the same side. The few steps of a period that
+contain a switch of the piecewise coefficients (or end at one) are integrated instead as RK4
+substeps ending at the switch, with the one-sided rows of :func:`workers._model.tabulate_splits`,
+so that RK4 keeps its fourth order across the jumps.
 """
 
 from __future__ import annotations
@@ -36,28 +39,43 @@ def _axpy2(y, a, k):
 
 
 @njit(**INLINE_FLAGS)
+def _rk4_rows(model_id, y, table, r0, r1, r2, pp, h):
+    """One classical RK4 step of length ``h`` of ``y`` (in place), coefficients at the start,
+    mid and end rows ``r0``, ``r1``, ``r2`` of ``table``."""
+    w = h / 6.0
+    if model_id == 0:
+        s = (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9])
+        k1 = _gear_rhs(s, table, r0, pp)
+        k2 = _gear_rhs(_axpy10(s, 0.5 * h, k1), table, r1, pp)
+        k3 = _gear_rhs(_axpy10(s, 0.5 * h, k2), table, r1, pp)
+        k4 = _gear_rhs(_axpy10(s, h, k3), table, r2, pp)
+        for d in range(10):
+            y[d] = s[d] + w * (k1[d] + 2.0 * k2[d] + 2.0 * k3[d] + k4[d])
+    else:
+        s2 = (y[0], y[1])
+        q1 = _sdof_rhs(s2, table, r0, pp)
+        q2 = _sdof_rhs(_axpy2(s2, 0.5 * h, q1), table, r1, pp)
+        q3 = _sdof_rhs(_axpy2(s2, 0.5 * h, q2), table, r1, pp)
+        q4 = _sdof_rhs(_axpy2(s2, h, q3), table, r2, pp)
+        for d in range(2):
+            y[d] = s2[d] + w * (q1[d] + 2.0 * q2[d] + 2.0 * q3[d] + q4[d])
+
+
+@njit(**INLINE_FLAGS)
 def _rk4_step(model_id, y, table, i2, n2, pp, h):
     """One classical RK4 step of ``y`` (in place), coefficients at half-step phase rows."""
     i_end = i2 + 2
     if i_end >= n2:
         i_end -= n2
-    w = h / 6.0
-    if model_id == 0:
-        s = (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9])
-        k1 = _gear_rhs(s, table, i2, pp)
-        k2 = _gear_rhs(_axpy10(s, 0.5 * h, k1), table, i2 + 1, pp)
-        k3 = _gear_rhs(_axpy10(s, 0.5 * h, k2), table, i2 + 1, pp)
-        k4 = _gear_rhs(_axpy10(s, h, k3), table, i_end, pp)
-        for d in range(10):
-            y[d] = s[d] + w * (k1[d] + 2.0 * k2[d] + 2.0 * k3[d] + k4[d])
-    else:
-        s2 = (y[0], y[1])
-        q1 = _sdof_rhs(s2, table, i2, pp)
-        q2 = _sdof_rhs(_axpy2(s2, 0.5 * h, q1), table, i2 + 1, pp)
-        q3 = _sdof_rhs(_axpy2(s2, 0.5 * h, q2), table, i2 + 1, pp)
-        q4 = _sdof_rhs(_axpy2(s2, h, q3), table, i_end, pp)
-        for d in range(2):
-            y[d] = s2[d] + w * (q1[d] + 2.0 * q2[d] + 2.0 * q3[d] + q4[d])
+    _rk4_rows(model_id, y, table, i2, i2 + 1, i_end, pp, h)
+
+
+@njit(**NJIT_FLAGS)
+def _split_step(model_id, y, n_sub, fraction, rows, pp, h):
+    """A step that contains a coefficient switch (a few per period, so not inlined): its RK4
+    substeps, of lengths ``fraction * h``, each with its own one-sided rows (start, mid, end)."""
+    for j in range(n_sub):
+        _rk4_rows(model_id, y, rows[j], 0, 1, 2, pp, fraction[j] * h)
 
 
 @njit(**INLINE_FLAGS)
@@ -118,15 +136,17 @@ def _settled(y, n_used, ring, hist, counts, max_period, settle, min_transient, t
 
 
 @njit(**NJIT_FLAGS)
-def _integrate_chunk(model_id, tables, pparams, periods, y_start, order, source,
-                     n_transient, n_sample, stride, with_lle, d0,
+def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction, split_rows,
+                     pparams, periods, y_start, order, source, n_transient,
+                     n_sample, stride, with_lle, d0,
                      adaptive, settle, min_transient, max_period, settle_tol, bound,
                      initial, poincare, series, series_velocity, stats, lle_log,
                      final, used, status):
     """Integrate every point of a chunk; see :func:`workers._run.run_chunk` for the meaning.
 
     Points are processed in ``order``; point p starts from ``final[source[p]]`` when
-    ``source[p] >= 0`` (continuation) and from ``y_start[p]`` otherwise.
+    ``source[p] >= 0`` (continuation) and from ``y_start[p]`` otherwise. ``split_*[p]`` are the
+    arrays of :func:`workers._model.tabulate_splits` of point p.
     """
     n_points, n2, _ = tables.shape
     spp = n2 // 2
@@ -144,6 +164,10 @@ def _integrate_chunk(model_id, tables, pparams, periods, y_start, order, source,
             y[d] = final[src, d] if src >= 0 else y_start[p, d]
             initial[p, d] = y[d]
         table = tables[p]
+        sstep = split_step[p]
+        snsub = split_n_sub[p]
+        sfrac = split_fraction[p]
+        srows = split_rows[p]
         pr = pparams[p]
         pp = (pr[0], pr[1], pr[2], pr[3], pr[4], pr[5], pr[6], pr[7])
         h = periods[p] / spp
@@ -152,8 +176,13 @@ def _integrate_chunk(model_id, tables, pparams, periods, y_start, order, source,
         counts[:] = 0
         n_used = 0
         while st == STATUS_OK and n_used < n_transient:
+            nxt = 0
             for i in range(spp):
-                _rk4_step(model_id, y, table, 2 * i, n2, pp, h)
+                if i == sstep[nxt]:
+                    _split_step(model_id, y, snsub[nxt], sfrac[nxt], srows[nxt], pp, h)
+                    nxt += 1
+                else:
+                    _rk4_step(model_id, y, table, 2 * i, n2, pp, h)
             n_used += 1
             st = _check(y, bound)
             if adaptive and st == STATUS_OK:
@@ -176,6 +205,7 @@ def _integrate_chunk(model_id, tables, pparams, periods, y_start, order, source,
         while st == STATUS_OK and k < n_sample:
             for d in range(dim):
                 poincare[p, k, d] = y[d]
+            nxt = 0
             for i in range(spp):
                 x, xd = _dte(model_id, y, table, 2 * i)
                 if i % stride == 0:
@@ -191,9 +221,15 @@ def _integrate_chunk(model_id, tables, pparams, periods, y_start, order, source,
                     n_sep += 1
                 if x < -1.0:
                     n_back += 1
-                _rk4_step(model_id, y, table, 2 * i, n2, pp, h)
-                if with_lle:
-                    _rk4_step(model_id, yp, table, 2 * i, n2, pp, h)
+                if i == sstep[nxt]:
+                    _split_step(model_id, y, snsub[nxt], sfrac[nxt], srows[nxt], pp, h)
+                    if with_lle:
+                        _split_step(model_id, yp, snsub[nxt], sfrac[nxt], srows[nxt], pp, h)
+                    nxt += 1
+                else:
+                    _rk4_step(model_id, y, table, 2 * i, n2, pp, h)
+                    if with_lle:
+                        _rk4_step(model_id, yp, table, 2 * i, n2, pp, h)
             st = _check(y, bound)
             if with_lle and st == STATUS_OK:
                 dist = 0.0

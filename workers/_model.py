@@ -8,6 +8,11 @@ Two parts:
   with ``phi = sum_j lambda_j k_j / k``), ``mu*psi`` (friction moment factor,
   ``sum_j eta_j Ff_j = mu psi F``), ``e`` (static transmission error) and ``de/dtau``. For 'sdof'
   column 3 holds the STE forcing ``sum_j e_j (j Omega)^2 cos(j Omega tau)``.
+* :func:`tabulate_splits` builds, once per run, the extra rows for the few steps of a period
+  that contain a switch of the exact piecewise coefficients (the contact-ratio change at
+  ``s = eps - 1`` and at ``s = 0``, the pitch point): such a step is integrated as RK4 substeps
+  that end at the switch, each with the coefficients of its own side, so that RK4 keeps its
+  order (a step straddling a jump converges only at first order).
 * :func:`_gear_rhs` and :func:`_sdof_rhs`, the dimensionless right-hand sides (numba, inlined).
 """
 
@@ -25,6 +30,8 @@ MODEL_IDS = {"gear6dof": 0, "sdof": 1}
 STATE_SIZE = {"gear6dof": 10, "sdof": 2}
 N_COEF = 5
 N_POINT_PARAMS = 8
+MAX_SPLITS = 4  # steps per period that contain a coefficient switch (at most 3 switches)
+MAX_SUBSTEPS = 4  # RK4 substeps of one such step
 STATE_NAMES = {
     "gear6dof": ("u1", "v1", "u2", "v2", "p", "du1", "dv1", "du2", "dv2", "dp"),
     "sdof": ("x", "dx"),
@@ -39,22 +46,29 @@ def _cos_sin_table(steps_per_period: int, j: int) -> tuple[np.ndarray, np.ndarra
     return np.cos(angle), np.sin(angle)
 
 
-def _pair_terms(g: DimensionlessGroups, s: np.ndarray) -> tuple[np.ndarray, ...]:
+def _pair_terms(g: DimensionlessGroups, s: np.ndarray,
+                side: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
     """Exact piecewise stiffness, friction factor phi and friction moment factor psi at phases s.
 
     Pair 0 sits at roll position xi = s (always in contact), pair 1 at xi = s + 1 (in contact while
     s < eps - 1). In double contact the total stiffness k_d is shared equally.
+
+    ``side`` (default ``s``) are the phases that select the piece: the contact state and the
+    friction directions are those at ``side``, the arms are evaluated at ``s``. A phase ``side``
+    inside the piece that ends (or starts) at a switch ``s`` gives the one-sided value there; by
+    default a switch phase gets the value of the piece that starts at it.
     """
+    side = s if side is None else side
     d = g.contact_ratio - 1.0
     rho = g.stiffness_ratio
     ks = 1.0 / (1.0 + d * (rho - 1.0))  # k_s / k_m, since k_m = k_s + d (k_d - k_s)
-    double = s < d
+    double = side < d
     kappa = np.where(double, rho * ks, ks)
     w0 = np.where(double, 0.5, 1.0)  # k_0 / k
     w1 = np.where(double, 0.5, 0.0)  # k_1 / k
     xi0, xi1 = s, s + 1.0
-    lam0 = np.where(xi0 < g.pitch_point, -1.0, 1.0)
-    lam1 = np.where(xi1 < g.pitch_point, -1.0, 1.0)
+    lam0 = np.where(side < g.pitch_point, -1.0, 1.0)
+    lam1 = np.where(side + 1.0 < g.pitch_point, -1.0, 1.0)
     phi = lam0 * w0 + lam1 * w1
     psi = g.eta(xi0) * lam0 * w0 + g.eta(xi1) * lam1 * w1
     return kappa, phi, psi
@@ -99,37 +113,142 @@ def _fourier_piecewise(g: DimensionlessGroups, harmonics: int, s: np.ndarray,
     return tuple(out)
 
 
+def _trig_at(s: np.ndarray, n_trig: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """cos and sin of 2 pi j s, j = 1 .. n_trig, at arbitrary phases s (taken modulo 1)."""
+    s = np.mod(s, 1.0)
+    return [(np.cos(2.0 * math.pi * j * s), np.sin(2.0 * math.pi * j * s))
+            for j in range(1, n_trig + 1)]
+
+
+def _n_trig(g: DimensionlessGroups) -> int:
+    return max(len(g.stiffness_harmonics), len(g.ste_harmonics),
+               g.harmonics if g.stiffness_form == "fourier" else 0)
+
+
+def _exact_rows(g: DimensionlessGroups, s: np.ndarray, side: np.ndarray | None,
+                cos_sin: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """gear6dof coefficient rows (kappa, mu phi, mu psi, e, de/dtau) of the exact piecewise forms
+    ('rectangular', 'harmonic') at phases ``s``, on the pieces selected by ``side``
+    (:func:`_pair_terms`); ``cos_sin`` from :func:`_cos_sin_table` or :func:`_trig_at`."""
+    rows = np.zeros((len(s), N_COEF))
+    kappa, phi, psi = _pair_terms(g, s, side)
+    if g.stiffness_form == "harmonic":
+        kappa = np.ones(len(s))
+        for j, kj in enumerate(g.stiffness_harmonics, start=1):
+            kappa = kappa + kj * cos_sin[j - 1][0]
+    rows[:, 0] = kappa
+    rows[:, 1] = g.friction * phi
+    rows[:, 2] = g.friction * psi
+    _ste_columns(g, cos_sin, rows)
+    return rows
+
+
+def _ste_columns(g: DimensionlessGroups, cos_sin: list[tuple[np.ndarray, np.ndarray]],
+                 rows: np.ndarray) -> None:
+    """Add the static transmission error e and de/dtau (columns 3, 4) to gear6dof rows."""
+    for j, ej in enumerate(g.ste_harmonics, start=1):
+        c, sn = cos_sin[j - 1]
+        rows[:, 3] += ej * c
+        rows[:, 4] -= ej * j * g.mesh_frequency * sn
+
+
 def tabulate(g: DimensionlessGroups, steps_per_period: int) -> np.ndarray:
     """Periodic coefficients of one point at the 2 N half-step phases: array (2 N, 5)."""
     n2 = 2 * steps_per_period
     s = np.arange(n2, dtype=np.int64) / n2
-    table = np.zeros((n2, N_COEF))
-    omega = g.mesh_frequency
-    n_trig = max(len(g.stiffness_harmonics), len(g.ste_harmonics),
-                 g.harmonics if g.stiffness_form == "fourier" else 0)
-    cos_sin = [_cos_sin_table(steps_per_period, j) for j in range(1, n_trig + 1)]
-    harmonic_kappa = np.ones(n2)
-    for j, kj in enumerate(g.stiffness_harmonics, start=1):
-        harmonic_kappa += kj * cos_sin[j - 1][0]
+    cos_sin = [_cos_sin_table(steps_per_period, j) for j in range(1, _n_trig(g) + 1)]
     if g.model == "sdof":
-        table[:, 0] = harmonic_kappa
+        table = np.zeros((n2, N_COEF))
+        table[:, 0] = 1.0
+        for j, kj in enumerate(g.stiffness_harmonics, start=1):
+            table[:, 0] += kj * cos_sin[j - 1][0]
         for j, ej in enumerate(g.ste_harmonics, start=1):
-            table[:, 3] += ej * (j * omega) ** 2 * cos_sin[j - 1][0]
+            table[:, 3] += ej * (j * g.mesh_frequency) ** 2 * cos_sin[j - 1][0]
         return table
-    if g.stiffness_form == "fourier":
-        kappa, phi, psi = _fourier_piecewise(g, g.harmonics, s, cos_sin)
-    else:
-        kappa, phi, psi = _pair_terms(g, s)
-        if g.stiffness_form == "harmonic":
-            kappa = harmonic_kappa
+    if g.stiffness_form != "fourier":
+        return _exact_rows(g, s, None, cos_sin)
+    table = np.zeros((n2, N_COEF))
+    kappa, phi, psi = _fourier_piecewise(g, g.harmonics, s, cos_sin)
     table[:, 0] = kappa
     table[:, 1] = g.friction * phi
     table[:, 2] = g.friction * psi
-    for j, ej in enumerate(g.ste_harmonics, start=1):
-        c, sn = cos_sin[j - 1]
-        table[:, 3] += ej * c
-        table[:, 4] -= ej * j * omega * sn
+    _ste_columns(g, cos_sin, table)
     return table
+
+
+def switch_phases(g: DimensionlessGroups) -> list[float]:
+    """Phases in (0, 1] where the tabulated coefficients jump (1 stands for the switch at 0).
+
+    Only the exact piecewise forms of 'gear6dof' have switches: the contact-ratio change at
+    ``s = 0`` (a pair enters) and ``s = eps - 1`` (a pair leaves), and the pitch point of pair 0
+    (``s = xi_P``) or of pair 1 (``s = xi_P - 1``). A candidate is kept only if the coefficients
+    of the pieces on its two sides differ there (no friction: no pitch-point switch).
+    """
+    if g.model != "gear6dof" or g.stiffness_form == "fourier":
+        return []
+    d = g.contact_ratio - 1.0
+    cands = {1.0, d}
+    for xp in (g.pitch_point, g.pitch_point - 1.0):
+        if 0.0 < xp < 1.0:
+            cands.add(xp)
+    edges = [0.0, *sorted(c for c in cands if 0.0 < c <= 1.0)]
+    mids = [0.5 * (a + b) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    left_phase = np.array(edges[1:])
+    left = _exact_rows(g, left_phase, np.array(mids), _trig_at(left_phase, _n_trig(g)))
+    # the piece after the last switch (s = 1) is the first piece of the next period, at s = 0
+    right_phase = np.array([*edges[1:-1], 0.0])
+    right = _exact_rows(g, right_phase, np.array([*mids[1:], mids[0]]),
+                        _trig_at(right_phase, _n_trig(g)))
+    return [sigma for sigma, lo, hi in zip(edges[1:], left, right, strict=True)
+            if not np.array_equal(lo, hi)]
+
+
+def tabulate_splits(g: DimensionlessGroups, steps_per_period: int) -> tuple[np.ndarray, ...]:
+    """Extra coefficient rows of the steps of one period that contain a switch.
+
+    Step i covers the phases ``[i / N, (i + 1) / N]``. A step with switches ``sigma`` in
+    ``(i / N, (i + 1) / N]`` is integrated as RK4 substeps between its ends and the switches
+    strictly inside it; each substep takes its start, mid and end coefficients from the formula
+    of its own piece (:func:`_pair_terms` with ``side`` = the substep's mid phase). A switch on
+    the end of a step (e.g. ``s = 1``, a pair entering) thus gives that step its left-sided end
+    value, where the table holds the right-sided value for the step that starts there.
+
+    Returns
+    -------
+    step : int64 (MAX_SPLITS + 1,)
+        Indices of the split steps, increasing, padded with N (never reached).
+    n_sub : int64 (MAX_SPLITS,)
+        Number of substeps of each split step.
+    fraction : float (MAX_SPLITS, MAX_SUBSTEPS)
+        Substep lengths as fractions of the step.
+    rows : float (MAX_SPLITS, MAX_SUBSTEPS, 3, N_COEF)
+        Coefficient rows (start, mid, end) of each substep, columns as :func:`tabulate`.
+    """
+    n = steps_per_period
+    n2 = 2 * n
+    step = np.full(MAX_SPLITS + 1, n, dtype=np.int64)
+    n_sub = np.zeros(MAX_SPLITS, dtype=np.int64)
+    fraction = np.zeros((MAX_SPLITS, MAX_SUBSTEPS))
+    rows = np.zeros((MAX_SPLITS, MAX_SUBSTEPS, 3, N_COEF))
+    by_step: dict[int, list[float]] = {}
+    for sigma in switch_phases(g):
+        i = min(n - 1, max(0, math.ceil(sigma * n) - 1))
+        while i > 0 and (2 * i) / n2 >= sigma:  # the same float phases as the table rows
+            i -= 1
+        while (2 * i + 2) / n2 < sigma:
+            i += 1
+        by_step.setdefault(i, []).append(sigma)
+    for k, i in enumerate(sorted(by_step)):
+        start, end = (2 * i) / n2, (2 * i + 2) / n2
+        edges = [start, *sorted(x for x in by_step[i] if x < end), end]
+        for j, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+            mid = 0.5 * (a + b)
+            phase = np.array([a, mid, b])
+            rows[k, j] = _exact_rows(g, phase, np.full(3, mid), _trig_at(phase, _n_trig(g)))
+            fraction[k, j] = (b - a) * n
+        n_sub[k] = len(edges) - 1
+        step[k] = i
+    return step, n_sub, fraction, rows
 
 
 def point_parameters(g: DimensionlessGroups) -> np.ndarray:

@@ -12,6 +12,8 @@ from . import analysis
 from ._errors import InputError
 from ._kernel import N_STATS, _integrate_chunk
 from ._model import (
+    MAX_SPLITS,
+    MAX_SUBSTEPS,
     MODEL_IDS,
     N_COEF,
     N_POINT_PARAMS,
@@ -19,6 +21,7 @@ from ._model import (
     STATE_SIZE,
     initial_state,
     point_parameters,
+    tabulate_splits,
 )
 from ._model import tabulate as _tabulate
 from .analysis import REGIMES, STATUS
@@ -207,10 +210,15 @@ def _integrate(model: str, groups: list[DimensionlessGroups], integration: Integ
     ns = integration.sample_periods
     spsp = integration.spectrum_samples_per_period
     tables = np.empty((n, 2 * spp, N_COEF))
+    split_step = np.empty((n, MAX_SPLITS + 1), dtype=np.int64)
+    split_n_sub = np.empty((n, MAX_SPLITS), dtype=np.int64)
+    split_fraction = np.empty((n, MAX_SPLITS, MAX_SUBSTEPS))
+    split_rows = np.empty((n, MAX_SPLITS, MAX_SUBSTEPS, 3, N_COEF))
     pparams = np.empty((n, N_POINT_PARAMS))
     periods = np.empty(n)
     for i, g in enumerate(groups):
         tables[i] = _tabulate(g, spp)
+        split_step[i], split_n_sub[i], split_fraction[i], split_rows[i] = tabulate_splits(g, spp)
         pparams[i] = point_parameters(g)
         periods[i] = 2.0 * math.pi / g.mesh_frequency
     initial = np.full((n, dim), np.nan)
@@ -223,7 +231,8 @@ def _integrate(model: str, groups: list[DimensionlessGroups], integration: Integ
     used = np.zeros(n, dtype=np.int32)
     blow = np.zeros(n, dtype=np.int8)
     _integrate_chunk(
-        MODEL_IDS[model], tables, pparams, periods, y_start, order, source,
+        MODEL_IDS[model], tables, split_step, split_n_sub, split_fraction, split_rows,
+        pparams, periods, y_start, order, source,
         integration.transient_periods, ns, spp // spsp, integration.lle,
         integration.lle_perturbation, integration.adaptive_transient,
         integration.settle_periods, integration.min_transient_periods,
