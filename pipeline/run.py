@@ -244,19 +244,23 @@ def _stream(client, spec: SweepSpec, todo: list[Chunk], summary: SweepSummary, *
     pending = iter(todo)
     queue = as_completed()
 
+    resubmitted: dict[tuple[int, int], int] = {}
+
+    def submit(chunk: Chunk, key: str) -> None:
+        in_flight[key] = chunk
+        queue.add(client.submit(
+            _workers.run_chunk, spec.model, spec.resolved_params, chunk.varying(),
+            integration=spec.integration, thresholds=spec.thresholds,
+            continue_along=spec.continue_along, key=key, retries=TASK_RETRIES, pure=False))
+
     def top_up() -> None:
         bound = limit()
         while len(in_flight) < bound:
             chunk = next(pending, None)
             if chunk is None:
                 return
-            in_flight[chunk.key] = chunk
             summary.chunks_submitted += 1
-            queue.add(client.submit(
-                _workers.run_chunk, spec.model, spec.resolved_params, chunk.varying(),
-                integration=spec.integration, thresholds=spec.thresholds,
-                continue_along=spec.continue_along, key=chunk.key, retries=TASK_RETRIES,
-                pure=False))
+            submit(chunk, chunk.key)
 
     counts = np.zeros(len(REGIMES), dtype=np.int64)
     bar = tqdm(total=spec.size, initial=spec.size - sum(c.size for c in todo), unit="pt",
@@ -271,6 +275,14 @@ def _stream(client, spec: SweepSpec, todo: list[Chunk], summary: SweepSummary, *
             except InputError:
                 raise
             except Exception as exc:
+                n = resubmitted.get(chunk.index, 0)
+                if future.status != "error" and n < TASK_RETRIES:
+                    # the task did not fail: its result was lost on the way here (the worker
+                    # holding it died during the gather); compute the chunk again
+                    resubmitted[chunk.index] = n + 1
+                    future.release()
+                    submit(chunk, f"{chunk.key}-resubmit{n + 1}")
+                    continue
                 raise RuntimeError(
                     f"chunk {chunk.index} of sweep {spec.name!r} failed after {TASK_RETRIES} "
                     f"retries: {type(exc).__name__}: {exc}; the chunks already stored are "

@@ -37,13 +37,6 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 @pytest.fixture(scope="module")
-def cluster():
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address="127.0.0.1:0") as c:
-        yield c
-
-
-@pytest.fixture(scope="module")
 def reference():
     """Uninterrupted truth: the kernel called directly on the whole grid."""
     g0, g1 = np.meshgrid(LOADS, FREQS, indexing="ij")
@@ -92,24 +85,31 @@ def wait_for_chunks(store, name, n, proc, timeout=60.0) -> set:
     raise AssertionError(f"fewer than {n} chunks after {timeout} s")
 
 
-def test_worker_killed_mid_sweep_loses_nothing(cluster, reference, tmp_path):
+def test_worker_killed_mid_sweep_loses_nothing(cluster, tmp_path):
+    # chunks must take longer than a chunk's store write (~0.1 s), or every chunk in flight has
+    # finished by the time a write returns and there is nothing left to kill: ~0.3 s a chunk
+    heavy = dict(SLOW, transient_periods=20000)
+    g0, g1 = np.meshgrid(LOADS, FREQS, indexing="ij")
+    reference = workers.run_chunk("sdof", None, {"load": g0, "mesh_frequency": g1},
+                                  integration=Integration(**heavy)).variables()
     store = tmp_path / "w.zarr"
-    spec = make_spec(store, chunks=(2, 8))  # 8 chunks of 16 points (~70 ms each)
+    spec = make_spec(store, chunks=(2, 8), settings=heavy)  # 8 chunks of 16 points
     killed = []
     with Client(cluster.scheduler_address) as client:
         pids = client.run(os.getpid)
 
         def kill_a_busy_worker(chunk, summary):
-            # after a write the other chunk in flight is normally still running: kill its
-            # worker (if it just finished, try again after the next write)
+            # kill a worker that holds a chunk (if none does, try again after the next write)
             busy = {w: keys for w, keys in client.processing().items() if keys}
             if busy and not killed:
                 addr, keys = next(iter(busy.items()))
                 os.kill(pids[addr], signal.SIGKILL)
                 killed.append((addr, list(keys)))
 
+        # four in flight on two workers: when a chunk is written, both workers still hold one
+        # (with two in flight the workers ran in lockstep and both could be idle at a write)
         summary = run_sweep(spec, scheduler=cluster.scheduler_address, progress=False,
-                            report=False, max_in_flight=2, _after_write=kill_a_busy_worker)
+                            report=False, max_in_flight=4, _after_write=kill_a_busy_worker)
         assert len(killed) == 1 and killed[0][1]  # a worker died while it held a chunk
         assert not psutil.pid_exists(pids[killed[0][0]]) or \
             psutil.Process(pids[killed[0][0]]).status() == psutil.STATUS_ZOMBIE

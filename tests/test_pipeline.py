@@ -9,7 +9,6 @@ import os
 import numpy as np
 import pytest
 import xarray as xr
-from distributed import LocalCluster
 
 import workers
 from pipeline import SweepSpec, load_spec, plan_chunks, run_sweep
@@ -21,13 +20,6 @@ TINY = dict(steps_per_period=32, transient_periods=50, sample_periods=32, max_pe
 LOADS = np.linspace(0.05, 0.5, 8)
 FREQS = np.linspace(0.3, 2.5, 16)
 FIELDS = {f.name for f in dataclasses.fields(workers.ChunkResult)}
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address="127.0.0.1:0") as c:
-        yield c
 
 
 @pytest.fixture(scope="module")
