@@ -4,10 +4,9 @@ The reference integrates MODEL.md's 5-DOF dimensionless equations with scipy ``s
 (DOP853, rtol 1e-10, atol 1e-12) piece by piece between the coefficient switches (contact-ratio
 change, pitch point) with the backlash boundaries located as events.
 
-Note on accuracy: in the ``rectangular`` form the contact-ratio and pitch-point switches fall
-inside a fixed step, so the kernel converges only at first order in ``steps_per_period`` there
-(observed DTE error ~6e-5 at 256 steps, ~4e-6 at 4096); the smooth forms converge at fourth
-order. The tolerances below are stated with that in mind.
+Note on accuracy: the kernel splits the steps that contain a contact-ratio or pitch-point switch
+at the switch (tests/test_switch_splitting.py), so away from backlash crossings every stiffness
+form converges at fourth order in ``steps_per_period`` (DTE error ~2e-9 at 256 steps here).
 """
 
 from __future__ import annotations
@@ -48,11 +47,7 @@ def test_default_parameters_period1_matches_naive():
     r = workers.run_point("gear6dof", {"mesh_frequency": 0.9}, initial_state=y0,
                           integration=_settings(256, 300, lle=False))
     assert r.regime == "periodic" and r.period == 1
-    np.testing.assert_allclose(r.poincare_dte, dte, rtol=0, atol=1e-4)  # observed 5e-5
-    # ... and it converges to the independent solution as the step shrinks
-    fine = workers.run_point("gear6dof", {"mesh_frequency": 0.9}, initial_state=y0,
-                             integration=_settings(4096, 300, lle=False))
-    np.testing.assert_allclose(fine.poincare_dte, dte, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(r.poincare_dte, dte, rtol=0, atol=1e-7)  # observed 2e-9
 
 
 def test_default_parameters_lle_matches_floquet_multiplier():
