@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from _common import command_line, fmt, machine, md_table, parser
+from _common import RESULTS, command_line, fmt, machine, md_table, parser
 
 HERE = Path(__file__).resolve().parent
 #: In this order: the kernel alone first, the cluster benchmarks after it.
@@ -56,15 +56,20 @@ def summary_rows(out: Path) -> list[list[str]]:
     s = _load(out, "scaling")
     if s is not None:
         f = s["figures"]
-        rows.append(["speed-up, 2 workers vs 1 (same sweep, pipeline end to end)",
-                     f"{f['speedup_2_vs_1']:.2f}x", ">= 1.8x", "scaling.md"])
-        rows.append(["end-to-end throughput, 2 workers, of 2 x single-core kernel",
-                     f"{100 * f['efficiency_2']:.0f} %", ">= 90 %", "scaling.md"])
-        rows.append(["two bare kernel processes side by side (machine ceiling)",
-                     f"{f['kernel_pair_points_per_s'] / f['kernel_points_per_s']:.2f}x", "",
+        for case, label in (("reduced", "reduced periods"), ("default", "default settings")):
+            c = f[case]
+            rows.append([f"speed-up, 2 workers vs 1, pipeline end to end ({label})",
+                         f"{c['speedup_2_vs_1']:.2f}x", ">= 1.8x", "scaling.md"])
+            rows.append([f"end-to-end throughput on 2 workers, of 2 x single-core kernel "
+                         f"({label})", f"{100 * c['efficiency_2']:.0f} %", ">= 90 %",
+                         "scaling.md"])
+        c = f["reduced"]
+        rows.append(["two bare kernel processes side by side (this machine's ceiling)",
+                     f"{c['kernel_pair_points_per_s'] / c['kernel_points_per_s']:.2f}x", "",
                      "scaling.md"])
         rows.append(["default settings, end to end on 2 workers: core time per point",
-                     f"{f['default_core_ms_per_point']:.1f} ms", "", "scaling.md"])
+                     f"{f['default']['pipeline_core_ms_per_point_2']:.1f} ms", "",
+                     "scaling.md"])
         st = f["store"]["default"]
         rows.append(["store, default settings: bytes per point raw / stored (zstd)",
                      f"{st['raw']} / {st['data'] / st['points']:.0f}", "", "scaling.md"])
@@ -117,7 +122,9 @@ def main(argv=None) -> int:
         if not script.is_file():
             print(f"run_all: {script} does not exist; skipped", file=sys.stderr)
             continue
-        cmd = [sys.executable, str(script), "--out", str(args.out)]
+        cmd = [sys.executable, str(script.relative_to(HERE.parent))]
+        if Path(args.out).resolve() != RESULTS.resolve():
+            cmd += ["--out", str(args.out)]
         if args.smoke:
             cmd.append("--smoke")
         if args.wait_quiet:

@@ -2,20 +2,21 @@
 
 Issue 5: "the same sweep on 1 and 2 workers: speed-up >= 1.8x; end-to-end sweep throughput
 (dask + zarr included) >= 90% of the workers x single-core kernel throughput". Measured side by
-side in one run, interleaved (kernel, 1 worker, 2 workers, repeated; the best of each kept):
+side in one run, interleaved (every configuration once per round, several rounds, the best of
+each kept), for two sweeps of the default ``gear6dof`` model: one with reduced periods (the
+scaling sweep proper) and one at the default integration settings (which also gives the
+per-point cost and the store size that the README's 1000 x 1000 arithmetic uses):
 
 - kernel: ``workers.run_chunk`` on the sweep's own chunks, one after another in this process
   (numba warm): the single-core kernel throughput;
+- kernel pair: the same chunks split over two bare processes (no dask, no zarr): what this
+  machine's two cores give at best;
 - N workers: ``pipeline.run_sweep`` into a fresh zarr store in a temporary directory, on a
   loopback ``LocalCluster`` of N single-threaded worker processes started (and warmed) before
-  the clock starts, passed by ``scheduler=``. The time is ``run_sweep``'s own wall time: spec
-  checks, lock, store creation, submission, streaming every result into the store.
-- cold: the same through ``run_sweep(workers=N)`` as ``gearatlas submit --workers N`` does,
-  cluster start-up and worker warm-up included (once, for information).
-
-A second part runs a sweep at the default integration settings on 2 workers, to give the
-per-point cost and the store size (apparent bytes and disk usage per point) that the README's
-1000 x 1000 arithmetic uses.
+  the clock starts, passed by ``scheduler=``. The time is ``run_sweep``'s own wall time: lock,
+  store creation, submission, streaming every result into the store;
+- cold (reduced sweep only, once): ``run_sweep(workers=N)`` as ``gearatlas submit --workers N``
+  does, cluster start-up and worker warm-up included.
 
 Run from the repository root: ``python benchmarks/scaling.py`` (a few minutes).
 """
@@ -151,76 +152,8 @@ def kernel_pair_seconds(spec: SweepSpec, pool) -> float:
     return time.perf_counter() - t0
 
 
-def main(argv=None) -> int:
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    p = parser(__doc__.splitlines()[0])
-    p.add_argument("--repeats", type=int, default=2, help="interleaved rounds (best kept)")
-    args = p.parse_args(argv)
-    started = time.time()
-    busy = wait_quiet(args.wait_quiet) if args.wait_quiet > 0 else None
-    if args.smoke:
-        shape, chunks, integ, repeats = (4, 8), (2, 4), SMOKE, 1
-        dshape, dchunks, dinteg = (2, 4), (2, 2), SMOKE
-    else:
-        shape, chunks, integ, repeats = (16, 64), (4, 16), REDUCED, max(1, args.repeats)
-        dshape, dchunks, dinteg = (8, 32), (4, 8), None
-    tmp = tempfile.mkdtemp(prefix="gearatlas-bench-")
-    inf = float("inf")
-    best = {"kernel": inf, "pair": inf, 1: inf, 2: inf}
-    client_cpu, compute = {}, {}
-    heads = {}
-    try:
-        with ForeignCPU() as foreign:
-            probe = make_spec("probe", os.path.join(tmp, "probe.zarr"), shape, chunks, integ)
-            warm_worker("gear6dof")  # numba warm in this process
-            pool = ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn"))
-            clusters = {}
-            try:
-                for _ in range(2):
-                    list(pool.map(_warm_process, [0.3, 0.3]))
-                clusters = {n: Workers(n) for n in (1, 2)}
-                for n, c in clusters.items():  # imports and first-write costs out of the way
-                    warm = make_spec(f"warm{n}", os.path.join(tmp, f"warm{n}.zarr"),
-                                     shape, shape, SMOKE)
-                    timed_sweep(warm, c)
-                for r in range(repeats):
-                    best["kernel"] = min(best["kernel"], kernel_seconds(probe))
-                    best["pair"] = min(best["pair"], kernel_pair_seconds(probe, pool))
-                    for n in (1, 2):
-                        spec = make_spec(f"w{n}r{r}", os.path.join(tmp, f"w{n}r{r}.zarr"),
-                                         shape, chunks, integ)
-                        sec, cpu, comp, heads[n] = timed_sweep(spec, clusters[n])
-                        if sec < best[n]:
-                            best[n], client_cpu[n], compute[n] = sec, cpu, comp
-                # default settings: per-point cost and store size
-                dspec = make_spec("default", os.path.join(tmp, "default.zarr"), dshape,
-                                  dchunks, dinteg)
-                dsec, _, dcomp, dhead = timed_sweep(dspec, clusters[2])
-            finally:
-                pool.shutdown()
-                for n in sorted(clusters, reverse=True):  # LIFO: each restores the log level
-                    clusters[n].close()
-            cold = {}
-            if not args.smoke:  # cluster start-up takes seconds: not in the smoke run
-                for n in (1, 2):
-                    spec = make_spec(f"cold{n}", os.path.join(tmp, f"cold{n}.zarr"), shape,
-                                     chunks, integ)
-                    cold[n] = timed_sweep(spec, workers=n)[0]
-        sizes = {}
-        for label, path, spec in (("reduced", os.path.join(tmp, "w2r0.zarr"), probe),
-                                  ("default", dspec.store, dspec)):
-            data, total, disk, files = store_bytes(path)
-            sizes[label] = dict(points=spec.size, data=data, total=total, disk=disk,
-                                files=files, raw=raw_bytes_per_point("gear6dof",
-                                                                     spec.integration),
-                                chunks=len(plan_chunks(spec)),
-                                sample_periods=spec.integration.sample_periods)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-    n_points = probe.size
+def _case_table(name: str, n_points: int, best: dict, compute: dict, client_cpu: dict,
+                cold: dict) -> tuple[str, dict]:
     kern_rate = n_points / best["kernel"]
     pair_rate = n_points / best["pair"]
     rate = {n: n_points / best[n] for n in (1, 2)}
@@ -249,66 +182,156 @@ def main(argv=None) -> int:
         f"Speed-up 1 -> 2 workers: **{speedup:.2f}x** (target >= 1.8x). End-to-end "
         f"throughput on 2 workers: **{100 * eff[2]:.1f} %** of 2 x the single-core kernel "
         f"throughput (target >= 90 %); on 1 worker {100 * eff[1]:.1f} %. Two bare kernel "
-        f"processes side by side reach {best['kernel'] / best['pair']:.2f}x: the ceiling this "
-        f"machine allows; the pipeline on 2 workers reaches "
-        f"{100 * rate[2] / pair_rate:.1f} % of it. The worker compute column is the summed "
-        "in-task time from the dask task stream: above the kernel's wall time it shows the "
-        "tasks themselves ran slower (shared cores), not that dask or zarr added time.")
-    d_rate = dspec.size / dsec
-    srows = []
-    for label, s in sizes.items():
-        srows.append([f"{label} (sample_periods={s['sample_periods']})", s["points"],
-                      s["chunks"], s["raw"], s["data"] / s["points"], s["total"] / s["points"],
-                      s["disk"] / s["points"], s["files"], s["raw"] * s["points"] / s["data"]])
-    stable = md_table(["sweep", "points", "chunks", "raw bytes/point (schema)",
-                       "stored chunk bytes/point", "all files bytes/point",
-                       "disk bytes/point", "files", "compression ratio"], srows)
-    dcost = (f"Default integration settings ({dshape[0]} x {dshape[1]} grid, chunks "
-             f"{dchunks[0]} x {dchunks[1]}, 2 warm workers): {dsec:.2f} s end to end, "
-             f"{d_rate:.1f} points/s, i.e. {2 / d_rate * 1e3:.1f} ms of a core per point "
-             f"including dask and zarr ({1e3 * dcomp / dspec.size:.1f} ms of in-task compute "
-             "per point).")
+        f"processes reach {best['kernel'] / best['pair']:.2f}x on this machine; the pipeline "
+        f"on 2 workers reaches {100 * rate[2] / pair_rate:.1f} % of that.")
     figures = {
         "points": n_points, "kernel_points_per_s": kern_rate,
         "kernel_pair_points_per_s": pair_rate,
         "pipeline_points_per_s_1": rate[1], "pipeline_points_per_s_2": rate[2],
         "speedup_2_vs_1": speedup, "efficiency_1": eff[1], "efficiency_2": eff[2],
         "worker_compute_s_1": compute[1], "worker_compute_s_2": compute[2],
+        "client_cpu_s_1": client_cpu[1], "client_cpu_s_2": client_cpu[2],
         "cold_seconds": cold,
-        "default_points_per_s_2": d_rate, "default_core_ms_per_point": 2e3 / d_rate,
-        "default_compute_ms_per_point": 1e3 * dcomp / dspec.size,
-        "store": sizes,
+        "kernel_ms_per_point": 1e3 / kern_rate,
+        "pipeline_core_ms_per_point_2": 2e3 / rate[2],
     }
+    return table + "\n\n" + verdict, figures
+
+
+def _settings(spec: SweepSpec) -> str:
+    keep = ("steps_per_period", "transient_periods", "sample_periods", "max_period", "lle")
+    return ", ".join(f"{k}={v}" for k, v in spec.integration.as_dict().items() if k in keep)
+
+
+def main(argv=None) -> int:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--repeats", type=int, default=3, help="interleaved rounds (best kept)")
+    args = p.parse_args(argv)
+    started = time.time()
+    busy = wait_quiet(args.wait_quiet) if args.wait_quiet > 0 else None
+    if args.smoke:
+        cases = {"reduced": ((4, 8), (2, 4), SMOKE), "default": ((2, 4), (2, 2), SMOKE)}
+        repeats = 1
+    else:
+        cases = {"reduced": ((16, 128), (8, 16), REDUCED), "default": ((8, 32), (4, 8), None)}
+        repeats = max(1, args.repeats)
+    tmp = tempfile.mkdtemp(prefix="gearatlas-bench-")
+    inf = float("inf")
+    best = {c: {"kernel": inf, "pair": inf, 1: inf, 2: inf} for c in cases}
+    client_cpu = {c: {} for c in cases}
+    compute = {c: {} for c in cases}
+    heads = {}
+
+    def spec_of(case: str, tag: str) -> SweepSpec:
+        shape, chunks, integ = cases[case]
+        return make_spec(f"{case}-{tag}", os.path.join(tmp, f"{case}-{tag}.zarr"), shape,
+                         chunks, integ)
+
+    try:
+        with ForeignCPU() as foreign:
+            probes = {c: spec_of(c, "probe") for c in cases}
+            warm_worker("gear6dof")  # numba warm in this process
+            pool = ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn"))
+            clusters = {}
+            try:
+                for _ in range(2):
+                    list(pool.map(_warm_process, [0.3, 0.3]))
+                clusters = {n: Workers(n) for n in (1, 2)}
+                for n, c in clusters.items():  # imports and first-write costs out of the way
+                    warm = make_spec(f"warm{n}", os.path.join(tmp, f"warm{n}.zarr"), (4, 8),
+                                     (4, 8), SMOKE)
+                    timed_sweep(warm, c)
+                for r in range(repeats):
+                    for case, probe in probes.items():
+                        b = best[case]
+                        b["kernel"] = min(b["kernel"], kernel_seconds(probe))
+                        b["pair"] = min(b["pair"], kernel_pair_seconds(probe, pool))
+                        for n in (1, 2):
+                            sec, cpu, comp, heads[case] = timed_sweep(
+                                spec_of(case, f"w{n}r{r}"), clusters[n])
+                            if sec < b[n]:
+                                b[n], client_cpu[case][n], compute[case][n] = sec, cpu, comp
+            finally:
+                pool.shutdown()
+                for n in sorted(clusters, reverse=True):  # LIFO: each restores the log level
+                    clusters[n].close()
+            cold = {}
+            if not args.smoke:  # cluster start-up takes seconds: not in the smoke run
+                for n in (1, 2):
+                    cold[n] = timed_sweep(spec_of("reduced", f"cold{n}"), workers=n)[0]
+        sizes = {}
+        for case, probe in probes.items():
+            data, total, disk, files = store_bytes(os.path.join(tmp, f"{case}-w2r0.zarr"))
+            sizes[case] = dict(points=probe.size, data=data, total=total, disk=disk,
+                               files=files, raw=raw_bytes_per_point("gear6dof",
+                                                                    probe.integration),
+                               chunks=len(plan_chunks(probe)),
+                               sample_periods=probe.integration.sample_periods)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+    sections, figures = [], {"store": sizes}
+    for case, probe in probes.items():
+        body, fig = _case_table(case, probe.size, best[case], compute[case], client_cpu[case],
+                                cold if case == "reduced" else {})
+        figures[case] = fig
+        shape, chunks, _ = cases[case]
+        title = ("Reduced periods (the scaling sweep)" if case == "reduced"
+                 else "Default integration settings")
+        sections.append((f"{title}: {shape[0]} x {shape[1]} points, chunks {chunks[0]} x "
+                         f"{chunks[1]} ({len(plan_chunks(probe))} tasks)", body))
+    d = figures["default"]
+    per_point = (f"At the default settings one point costs {d['kernel_ms_per_point']:.1f} ms "
+                 f"of kernel on one core (alone on the machine) and "
+                 f"{d['pipeline_core_ms_per_point_2']:.1f} ms of a core end to end on 2 "
+                 "workers (wall time x 2 cores / points: dask, zarr and the shared cores "
+                 "included).")
+    sections.append(("Per-point cost", per_point))
+    srows = []
+    for case, st in sizes.items():
+        srows.append([f"{case} (sample_periods={st['sample_periods']})", st["points"],
+                      st["chunks"], st["raw"], st["data"] / st["points"],
+                      st["total"] / st["points"], st["disk"] / st["points"], st["files"],
+                      st["raw"] * st["points"] / st["data"]])
+    sections.append(("Store size", md_table(
+        ["sweep", "points", "chunks", "raw bytes/point (schema)", "stored chunk bytes/point",
+         "all files bytes/point", "disk bytes/point", "files", "compression ratio"], srows)))
+    figures.update({  # the headline figures, for run_all
+        "speedup_2_vs_1": figures["reduced"]["speedup_2_vs_1"],
+        "efficiency_2": figures["reduced"]["efficiency_2"],
+        "default_core_ms_per_point": d["pipeline_core_ms_per_point_2"],
+    })
     notes = [
-        f"sweep: gear6dof default parameters, support_stiffness (log 1e8..1e10 N/m, "
-        f"{shape[0]}) x mesh_frequency (0.3..2.5, {shape[1]}) = {n_points} points, chunks "
-        f"{chunks[0]} x {chunks[1]} ({len(plan_chunks(probe))} tasks)",
-        "integration (scaling part): " + ", ".join(
-            f"{k}={v}" for k, v in probe.integration.as_dict().items()
-            if k in ("steps_per_period", "transient_periods", "sample_periods", "max_period",
-                     "lle")) + " (reduced periods; the default is 500 + 256)",
-        f"best of {repeats} interleaved rounds (kernel, kernel pair, 1 worker, 2 workers); "
-        "each pipeline round writes a new store",
+        "sweeps: gear6dof default parameters, support_stiffness (log 1e8..1e10 N/m) x "
+        "mesh_frequency (0.3..2.5)",
+        f"reduced sweep integration: {_settings(probes['reduced'])} (the default is 500 + "
+        "256 periods)",
+        f"default sweep integration: {_settings(probes['default'])}",
+        f"best of {repeats} interleaved rounds (per sweep: kernel, kernel pair, 1 worker, 2 "
+        "workers); each pipeline run writes a new store",
         "the machine has 2 cores: with 2 workers the client (which also hosts the scheduler "
         "and writes the store) shares them with the workers; its CPU time is the 'client CPU' "
-        "column",
+        "column (process time of the client process, all its threads)",
+        "worker compute: the summed in-task time from the dask task stream; above the "
+        "kernel's own time it means the tasks ran slower (cores shared with each other and "
+        "with the client), not that dask or zarr added time; worker busy = worker compute / "
+        "(workers x wall)",
         "warm cluster: pipeline.run.local_cluster(N) (one thread per worker process, "
         "127.0.0.1) started and its workers warmed (numba kernel loaded) before the clock; "
-        "the time is run_sweep's own (lock, store creation, submission, every write); cold: "
-        "run_sweep(workers=N), which starts and stops the cluster inside the timing",
+        "cold: run_sweep(workers=N), which starts and stops the cluster inside the timing",
         "store sizes: apparent size of the chunk files, of all files (with zarr.json "
-        "metadata), and disk usage (allocated blocks) of a 2-worker store; zarr v3 default "
-        "codecs (bytes + zstd level 0)",
-        f"last summaries: {heads.get(2, '')}; default: {dhead}",
+        "metadata), and disk usage (allocated blocks) of the first 2-worker store of each "
+        "sweep; zarr v3 default codecs (bytes + zstd level 0)",
+        "last summaries: " + "; ".join(heads.values()),
     ]
     if busy is not None:
         notes.append(f"CPUs {100 * busy:.0f} % busy just before the start")
     write_results(args.out, "scaling", title="Scaling: 1 and 2 workers, end to end",
-                  sections=[("Throughput and speed-up", table + "\n\n" + verdict),
-                            ("Per-point cost at the default settings", dcost),
-                            ("Store size", stable)],
-                  notes=notes, figures=figures, started=started, foreign=foreign.as_dict(),
-                  smoke=args.smoke)
+                  sections=sections, notes=notes, figures=figures, started=started,
+                  foreign=foreign.as_dict(), smoke=args.smoke)
     return 0
 
 

@@ -56,16 +56,19 @@ def test_batching_table(results):
 def test_scaling_table(results):
     md, doc = _doc(results, "scaling")
     fig = doc["figures"]
-    assert fig["points"] == 4 * 8
-    for key in ("kernel_points_per_s", "pipeline_points_per_s_1", "pipeline_points_per_s_2",
-                "speedup_2_vs_1", "efficiency_2"):
-        assert fig[key] > 0, key
+    assert fig["reduced"]["points"] == 4 * 8 and fig["default"]["points"] == 2 * 4
+    for case in ("reduced", "default"):
+        for key in ("kernel_points_per_s", "kernel_pair_points_per_s",
+                    "pipeline_points_per_s_1", "pipeline_points_per_s_2", "speedup_2_vs_1",
+                    "efficiency_2"):
+            assert fig[case][key] > 0, (case, key)
     # raw bytes per gear6dof point with 16 Poincare samples, from the ChunkResult contract:
     # int8 regime + int16 period + 7 float64 scalars + int32 transient + int8 status = 64,
     # poincare 16 x 8, two spectral-line arrays 5 x 8 each, two 10-component states x 8
     assert fig["store"]["default"]["raw"] == 64 + 16 * 8 + 2 * 5 * 8 + 2 * 10 * 8
     assert fig["store"]["default"]["points"] == 2 * 4
-    assert "| pipeline, warm cluster of 2 | 2 |" in md and "## Store size" in md
+    assert md.count("| pipeline, warm cluster of 2 | 2 |") == 2  # one table per sweep
+    assert "## Store size" in md
 
 
 def test_memory_table(results):
