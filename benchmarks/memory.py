@@ -13,7 +13,12 @@ Python process (so that one grid's allocations cannot hide another's) that:
 4. reports the RSS before the sweep, the sampled peak during it, and ``ru_maxrss``
    (``resource.getrusage``, the kernel's own lifetime peak) of the client and of each worker.
 
-Run from the repository root: ``python benchmarks/memory.py`` (about a minute).
+With ``--with-1e6`` it also runs a 1000 x 1000 grid, twice: as is, and with dask's debugging
+log of recent messages cut from 1000 to 100 entries, which shows how much of the client's
+growth is that (bounded) log.
+
+Run from the repository root: ``python benchmarks/memory.py [--with-1e6]`` (about a minute;
+four with the 1e6 grid).
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ from _common import ForeignCPU, PeakRSS, md_table, parser, wait_quiet, warm_work
 MiB = 2.0**20
 #: Grids (rows x columns) and their common chunk shape.
 GRIDS = ((20, 50), (100, 100), (200, 500))
+MILLION = (1000, 1000)  # with --with-1e6
 CHUNKS = (20, 50)
 SMOKE_GRIDS = ((10, 10), (20, 20))
 SMOKE_CHUNKS = (10, 10)
@@ -120,6 +126,19 @@ def run_case(shape: tuple[int, int], chunks: tuple[int, int], result: Path) -> N
     result.write_text(json.dumps(doc), encoding="utf-8")
 
 
+def raw_bytes_per_point() -> int:
+    """Uncompressed bytes per stored sdof point at the TINY settings (from the schema)."""
+    import numpy as np
+
+    import workers
+    from catalogs import VARIABLES
+    from catalogs._schema import extra_dim_sizes
+
+    extra = extra_dim_sizes("sdof", workers.Integration(**TINY))
+    return sum(np.dtype(v.dtype).itemsize * (extra[v.extra_dim] if v.extra_dim else 1)
+               for v in VARIABLES.values())
+
+
 def dask_log_length() -> int:
     import dask
     import distributed  # noqa: F401  (loads its config defaults)
@@ -137,6 +156,9 @@ def main(argv=None) -> int:
     p.add_argument("--case", type=_pair, metavar="ROWSxCOLS", help=argparse_hidden())
     p.add_argument("--chunks", type=_pair, metavar="ROWSxCOLS", help=argparse_hidden())
     p.add_argument("--result", type=Path, help=argparse_hidden())
+    p.add_argument("--with-1e6", dest="million", action="store_true",
+                   help="also a 1000 x 1000 grid, with and without dask's message log cut "
+                        f"to {SHORT_LOG} (about 3 more minutes)")
     args = p.parse_args(argv)
     if args.case is not None:  # the child process of one grid
         run_case(args.case, args.chunks, args.result)
@@ -148,8 +170,11 @@ def main(argv=None) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="gearatlas-mem-"))
     try:
         with ForeignCPU() as foreign:
+            if args.million and not args.smoke:
+                grids = (*grids, MILLION)
             runs = [(shape, None) for shape in grids]
-            runs += [(grids[-1], SHORT_LOG)] if not args.smoke else []
+            if args.million and not args.smoke:
+                runs.append((MILLION, SHORT_LOG))
             for shape, log_length in runs:
                 out = tmp / f"{shape[0]}x{shape[1]}-{log_length}.json"
                 cmd = [sys.executable, os.path.abspath(__file__), "--case",
@@ -182,26 +207,44 @@ def main(argv=None) -> int:
                       "client growth (MiB)", "client ru_maxrss (MiB)",
                       "worker RSS before (MiB)", "worker peak (MiB)"], rows)
     default_cases = [c for c in cases if c["log_length"] is None]
-    first, last = default_cases[0], default_cases[-1]
-    short = cases[-1]  # the short-log run (in the smoke run: the last grid)
-    grow_client = (last["client"]["peak"] - first["client"]["peak"]) / MiB
-    grow_worker = (max(w["peak"] for w in last["workers"])
-                   - max(w["peak"] for w in first["workers"])) / MiB
-    ratio = last["points"] / first["points"]
-    short_growth = (short["client"]["peak"] - short["client"]["before"]) / MiB
+    first = default_cases[0]
+    upto = [c for c in default_cases if c["points"] <= 100_000][-1]
+
+    def growth(c):
+        return (c["client"]["peak"] - c["client"]["before"]) / MiB
+
+    def worker_peak(c):
+        return max(w["peak"] for w in c["workers"]) / MiB
+
+    grow_client = (upto["client"]["peak"] - first["client"]["peak"]) / MiB
+    grow_worker = worker_peak(upto) - worker_peak(first)
     verdict = (
-        f"From {first['points']} to {last['points']} points ({ratio:.0f}x the grid) the "
-        f"client's peak RSS changes by {grow_client:+.1f} MiB and the largest worker peak by "
-        f"{grow_worker:+.1f} MiB. Results are streamed: each chunk is written when it arrives "
-        "and at most max_in_flight chunks are held. What the client does grow by is dask's "
-        f"debugging log of the last {dask_log_length()} client -> scheduler message batches "
-        "(`distributed.admin.low-level-log-length`, task arguments included), which stops "
-        f"growing after about that many tasks: with the log cut to {SHORT_LOG} "
-        f"({LOG_ENV}={SHORT_LOG}, last row) the {short['points']}-point client grows by "
-        f"{short_growth:+.1f} MiB during the sweep.")
+        f"From {first['points']} to {upto['points']} points "
+        f"({upto['points'] / first['points']:.0f}x the grid) the client's peak RSS changes by "
+        f"{grow_client:+.1f} MiB and the largest worker peak by {grow_worker:+.1f} MiB. "
+        "Results are streamed: each chunk is written when it arrives and at most "
+        "max_in_flight chunks are held, so memory does not scale with the grid's data "
+        f"({upto['points'] * raw_bytes_per_point() / MiB:.1f} MiB raw for {upto['points']} "
+        "points at these settings).")
     figures = {"cases": cases, "client_peak_growth_mib": grow_client,
-               "worker_peak_growth_mib": grow_worker,
-               "client_growth_short_log_mib": short_growth}
+               "worker_peak_growth_mib": grow_worker}
+    shorts = [c for c in cases if c["log_length"] is not None]
+    if shorts:
+        short = shorts[-1]
+        full = [c for c in default_cases if c["points"] == short["points"]][-1]
+        verdict += (
+            f" At {full['points']} points ({full['chunks']} tasks) the client grows by "
+            f"{growth(full):+.1f} MiB during the sweep; "
+            f"{growth(full) - growth(short):.0f} MiB of it is dask's own debugging log of the "
+            f"last {dask_log_length()} client -> scheduler message batches (task arguments "
+            "included, `distributed.admin.low-level-log-length`; bounded, it stops growing "
+            f"after that many tasks): with the log cut to {SHORT_LOG} "
+            f"({LOG_ENV}={SHORT_LOG}, last row) the growth is "
+            f"{growth(short):+.1f} MiB. The workers' peaks stay within "
+            f"{min(worker_peak(c) for c in cases):.0f}..{max(worker_peak(c) for c in cases):.0f}"
+            " MiB throughout.")
+        figures["client_growth_mib"] = growth(full)
+        figures["client_growth_short_log_mib"] = growth(short)
     notes = [
         "model sdof (the single-DOF gear oscillator) with tiny settings to make 1e5 points "
         "affordable: " + ", ".join(f"{k}={v}" for k, v in TINY.items()),

@@ -7,6 +7,7 @@ headline figures of their ``NAME.json`` files into the table the README shows.
 Run from the repository root::
 
     python benchmarks/run_all.py                   # everything (about 10 minutes on 2 cores)
+    python benchmarks/run_all.py --with-1e6        # and a 1e6-point memory case
     python benchmarks/run_all.py --smoke           # seconds each
     python benchmarks/run_all.py --only scaling memory
 """
@@ -31,6 +32,11 @@ def _load(out: Path, name: str) -> dict | None:
     if not path.is_file():
         return None
     return json.loads(path.read_text(encoding="utf-8"))
+
+
+def _e(n: int) -> str:
+    """1000 -> '1e3'."""
+    return f"{n:.0e}".replace("e+0", "e").replace("e+", "e")
 
 
 def summary_rows(out: Path) -> list[list[str]]:
@@ -78,11 +84,12 @@ def summary_rows(out: Path) -> list[list[str]]:
         f = m["figures"]
         cases = [c for c in f["cases"] if c.get("log_length") is None]
         first, last = cases[0], cases[-1]
-        rows.append([f"client peak RSS, {first['points']:.0e} -> {last['points']:.0e} points",
+        span = f"{_e(first['points'])} -> {_e(last['points'])} points"
+        rows.append([f"client peak RSS, {span}",
                      f"{first['client']['peak'] / 2**20:.0f} -> "
                      f"{last['client']['peak'] / 2**20:.0f} MiB", "flat", "memory.md"])
         wp = [max(w["peak"] for w in c["workers"]) / 2**20 for c in (first, last)]
-        rows.append([f"worker peak RSS, {first['points']:.0e} -> {last['points']:.0e} points",
+        rows.append([f"worker peak RSS, {span}",
                      f"{wp[0]:.0f} -> {wp[1]:.0f} MiB", "flat", "memory.md"])
     return rows
 
@@ -113,6 +120,8 @@ def main(argv=None) -> int:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--only", nargs="+", choices=BENCHMARKS, metavar="NAME",
                    help=f"run only these ({', '.join(BENCHMARKS)})")
+    p.add_argument("--with-1e6", dest="million", action="store_true",
+                   help="memory.py also on a 1000 x 1000 grid (a few more minutes)")
     p.add_argument("--summary-only", action="store_true",
                    help="run nothing; rewrite OUT/summary.md from the results already in OUT")
     args = p.parse_args(argv)
@@ -128,7 +137,9 @@ def main(argv=None) -> int:
         if args.smoke:
             cmd.append("--smoke")
         if args.wait_quiet:
-            cmd += ["--wait-quiet", str(args.wait_quiet)]
+            cmd += ["--wait-quiet", f"{args.wait_quiet:g}"]
+        if args.million and name == "memory":
+            cmd.append("--with-1e6")
         print(f"run_all: {' '.join(cmd)}", file=sys.stderr, flush=True)
         t0 = time.perf_counter()
         rc = subprocess.run(cmd, cwd=HERE.parent).returncode

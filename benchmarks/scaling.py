@@ -216,7 +216,7 @@ def main(argv=None) -> int:
         cases = {"reduced": ((4, 8), (2, 4), SMOKE), "default": ((2, 4), (2, 2), SMOKE)}
         repeats = 1
     else:
-        cases = {"reduced": ((16, 128), (8, 16), REDUCED), "default": ((8, 32), (4, 8), None)}
+        cases = {"reduced": ((16, 128), (8, 16), REDUCED), "default": ((16, 64), (8, 16), None)}
         repeats = max(1, args.repeats)
     tmp = tempfile.mkdtemp(prefix="gearatlas-bench-")
     inf = float("inf")
