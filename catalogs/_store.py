@@ -549,10 +549,11 @@ def write_chunk(store, name: str, chunk_index: tuple[int, int], result) -> None:
         extra = sorted(set(variables) - set(S.VARIABLES))
         raise InputError(f"result for chunk {index!r} of sweep {name!r} has missing variables "
                          f"{missing!r} and unknown ones {extra!r}; pass a workers.ChunkResult")
+    targets = {vname: group[vname] for vname in S.VARIABLES}  # one metadata read each
     arrays = {}
     for vname, spec in S.VARIABLES.items():
         arr = np.asarray(variables[vname])
-        want = block + ((group[vname].shape[-1],) if spec.extra_dim else ())
+        want = block + ((targets[vname].shape[-1],) if spec.extra_dim else ())
         if arr.shape != want:
             raise InputError(f"variable {vname!r} of the result for chunk {index!r} of sweep "
                              f"{name!r} has shape {arr.shape!r}, the chunk needs {want!r}; run "
@@ -562,7 +563,7 @@ def write_chunk(store, name: str, chunk_index: tuple[int, int], result) -> None:
                              f"{arr.dtype.name!r}, which does not fit the stored {spec.dtype!r}")
         arrays[vname] = arr.astype(spec.dtype, copy=False)
     for vname, arr in arrays.items():
-        group[vname][slices] = arr
+        targets[vname][slices] = arr
     group[S.DONE_VARIABLE][index] = 1
 
 

@@ -44,8 +44,9 @@ class Chunk:
         return self.shape[0] * self.shape[1]
 
     def varying(self) -> dict[str, np.ndarray]:
-        """The per-point parameter arrays of the block for ``workers.run_chunk`` (shape S)."""
-        g0, g1 = np.meshgrid(self.values[0], self.values[1], indexing="ij")
+        """The block's parameter arrays for ``workers.run_chunk``: an open grid that broadcasts
+        to the block shape S (n0 + n1 values to send instead of 2 n0 n1)."""
+        g0, g1 = np.ix_(self.values[0], self.values[1])
         return {self.names[0]: g0, self.names[1]: g1}
 
 

@@ -208,7 +208,7 @@ def test_plan_tiles_grid_once_with_ragged_edges(tmp_path):
         assert s0.start % 3 == 0 and s1.start % 4 == 0
         var = c.varying()
         assert set(var) == {"load", "mesh_frequency"}
-        assert var["load"].shape == c.shape
+        assert np.broadcast_shapes(var["load"].shape, var["mesh_frequency"].shape) == c.shape
         np.testing.assert_array_equal(var["load"][:, 0], c.values[0])
         np.testing.assert_array_equal(var["mesh_frequency"][0, :], c.values[1])
     assert (cover == 1).all()

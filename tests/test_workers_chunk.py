@@ -28,6 +28,10 @@ def test_two_dimensional_chunk_matches_its_rows():
     assert res.shape == (2, 5) and res.poincare_dte.shape == (2, 5, 64)
     row = run_chunk("sdof", {"load": 0.2}, {"mesh_frequency": omega}, integration=FAST)
     np.testing.assert_array_equal(res.lle[1], row.lle)
+    open_grid = run_chunk("sdof", None, dict(zip(("load", "mesh_frequency"),
+                                                 np.ix_(load, omega), strict=True)),
+                          integration=FAST)
+    np.testing.assert_array_equal(open_grid.lle, res.lle)
 
 
 def test_continuation_starts_each_point_from_its_predecessor():
@@ -86,7 +90,7 @@ def test_unbounded_point_is_labelled_and_neighbours_unaffected():
     ("kwargs", "match"),
     [
         (dict(varying={}), "varying is empty"),
-        (dict(varying={"mesh_frequency": np.ones(3), "load": np.ones(2)}), "different shapes"),
+        (dict(varying={"mesh_frequency": np.ones(3), "load": np.ones(2)}), "do not broadcast"),
         (dict(varying={"support_stiffness": np.ones(2)}), "unknown varying parameter"),
         (dict(varying={"mesh_frequency": np.array([1.0, -1.0])}), "mesh_frequency=-1.0 must be"),
         (dict(varying={"mesh_frequency": np.ones(2)}, continue_along=1), "continue_along=1"),

@@ -185,10 +185,13 @@ def _prepare(model: str, params: dict | None, varying: dict[str, np.ndarray]):
         if n not in PARAMETERS or model not in PARAMETERS[n].models:
             raise InputError(f"unknown varying parameter {n!r} for model {model!r}; use one of "
                              f"{', '.join(parameter_names(model))}")
-    shapes = {a.shape for a in arrays}
-    if len(shapes) > 1:
-        raise InputError(f"varying arrays have different shapes {sorted(shapes)!r}; give every "
-                         "varying parameter an array of the same shape (e.g. from np.meshgrid)")
+    try:
+        arrays = np.broadcast_arrays(*arrays)
+    except ValueError:
+        shapes = sorted({a.shape for a in arrays})
+        raise InputError(f"varying arrays have shapes {shapes!r} that do not broadcast to one "
+                         "chunk shape; give arrays of one shape (np.meshgrid) or open grids "
+                         "(np.ix_)") from None
     shape = arrays[0].shape if arrays else ()
     groups = []
     flat = [a.reshape(-1) for a in arrays]
@@ -301,8 +304,9 @@ def run_chunk(model: str, params: dict | None, varying: dict[str, np.ndarray], *
     params : dict or None
         Fixed parameter overrides of the model defaults.
     varying : dict of str to ndarray
-        Parameter name -> values, all arrays of one shape S (e.g. ``np.meshgrid(a, b,
-        indexing="ij")``). Each point is ``params`` updated by its varying values.
+        Parameter name -> values, arrays that broadcast to one chunk shape S (e.g.
+        ``np.meshgrid(a, b, indexing="ij")``, or the open grid ``np.ix_(a, b)``, which is
+        smaller to send to a worker). Each point is ``params`` updated by its varying values.
     integration : Integration, optional
     thresholds : Thresholds, optional
     continue_along : int, optional
