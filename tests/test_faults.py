@@ -3,7 +3,6 @@ blow up, a table of bad specs and --set values, and the embedded cluster's loopb
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 import signal
@@ -14,52 +13,35 @@ import time
 import numpy as np
 import psutil
 import pytest
+import sweep_grid
 import xarray as xr
 from distributed import Client, LocalCluster
+from sweep_grid import FIELDS, TINY, assert_equal_values, grid_spec, kernel_reference
 
 import catalogs
 import workers
 from pipeline import SweepSpec, plan_chunks, run_sweep
 from pipeline.cli import main
 from pipeline.run import local_cluster
-from workers import Integration
 
 # Heavier than the other tests' settings so that a chunk takes long enough (~20-70 ms) for a
 # kill to land while work is in flight; still ~0.6 s of kernel time for the whole grid.
 SLOW = dict(steps_per_period=64, transient_periods=1000, sample_periods=64, max_period=8,
             spectrum_samples_per_period=16)
-TINY = dict(steps_per_period=32, transient_periods=50, sample_periods=32, max_period=8,
-            spectrum_samples_per_period=16)
-LOADS = np.linspace(0.05, 0.5, 8)
-FREQS = np.linspace(0.3, 2.5, 16)
-FIELDS = {f.name for f in dataclasses.fields(workers.ChunkResult)}
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 @pytest.fixture(scope="module")
 def reference():
-    """Uninterrupted truth: the kernel called directly on the whole grid."""
-    g0, g1 = np.meshgrid(LOADS, FREQS, indexing="ij")
-    return workers.run_chunk("sdof", None, {"load": g0, "mesh_frequency": g1},
-                             integration=Integration(**SLOW)).variables()
+    return kernel_reference(SLOW)
 
 
 def make_spec(store, *, chunks=(1, 4), settings=SLOW, name="f", **kw) -> SweepSpec:
-    return SweepSpec(name=name, model="sdof", store=store,
-                     axes={"load": {"start": 0.05, "stop": 0.5, "num": 8},
-                           "mesh_frequency": {"start": 0.3, "stop": 2.5, "num": 16}},
-                     integration=settings, chunks=chunks, **kw)
+    return grid_spec(store, name=name, chunks=chunks, settings=settings, **kw)
 
 
 def stored(store, name="f") -> dict[str, np.ndarray]:
-    with xr.open_zarr(store, group=name) as ds:
-        return {v: ds[v].values for v in ds.data_vars if v in FIELDS}
-
-
-def assert_equal_values(got: dict, want: dict) -> None:
-    assert set(want) <= set(got)
-    for name, arr in want.items():
-        np.testing.assert_array_equal(got[name], arr, err_msg=name)
+    return sweep_grid.stored(store, name)
 
 
 def submit_process(spec_path, store, scheduler, *extra) -> subprocess.Popen:
@@ -89,9 +71,7 @@ def test_worker_killed_mid_sweep_loses_nothing(cluster, tmp_path):
     # chunks must take longer than a chunk's store write (~0.1 s), or every chunk in flight has
     # finished by the time a write returns and there is nothing left to kill: ~0.3 s a chunk
     heavy = dict(SLOW, transient_periods=20000)
-    g0, g1 = np.meshgrid(LOADS, FREQS, indexing="ij")
-    reference = workers.run_chunk("sdof", None, {"load": g0, "mesh_frequency": g1},
-                                  integration=Integration(**heavy)).variables()
+    reference = kernel_reference(heavy)
     store = tmp_path / "w.zarr"
     spec = make_spec(store, chunks=(2, 8), settings=heavy)  # 8 chunks of 16 points
     killed = []

@@ -3,49 +3,31 @@ determinism across chunkings and worker counts, resume, refusal of a different s
 
 from __future__ import annotations
 
-import dataclasses
 import os
 
 import numpy as np
 import pytest
+import sweep_grid
 import xarray as xr
+from sweep_grid import FREQS, LOADS, TINY, assert_equal_values, grid_spec, kernel_reference
 
 import workers
 from pipeline import SweepSpec, load_spec, plan_chunks, run_sweep
 from pipeline.cli import main
 from workers import InputError, Integration
 
-TINY = dict(steps_per_period=32, transient_periods=50, sample_periods=32, max_period=8,
-            spectrum_samples_per_period=16)
-LOADS = np.linspace(0.05, 0.5, 8)
-FREQS = np.linspace(0.3, 2.5, 16)
-FIELDS = {f.name for f in dataclasses.fields(workers.ChunkResult)}
-
 
 @pytest.fixture(scope="module")
 def reference():
-    """The kernel called directly on the whole 8 x 16 grid (one call, no dask, no chunks)."""
-    g0, g1 = np.meshgrid(LOADS, FREQS, indexing="ij")
-    return workers.run_chunk("sdof", None, {"load": g0, "mesh_frequency": g1},
-                             integration=Integration(**TINY)).variables()
+    return kernel_reference(TINY)
 
 
 def make_spec(store, *, name="grid", chunks=(3, 5), **kw) -> SweepSpec:
-    return SweepSpec(name=name, model="sdof", store=store,
-                     axes={"load": {"start": 0.05, "stop": 0.5, "num": 8},
-                           "mesh_frequency": {"start": 0.3, "stop": 2.5, "num": 16}},
-                     integration=TINY, chunks=chunks, **kw)
+    return grid_spec(store, name=name, chunks=chunks, settings=TINY, **kw)
 
 
 def stored(store, name="grid") -> dict[str, np.ndarray]:
-    with xr.open_zarr(store, group=name) as ds:
-        return {v: ds[v].values for v in ds.data_vars if v in FIELDS}
-
-
-def assert_equal_values(got: dict, want: dict) -> None:
-    assert set(want) <= set(got), sorted(set(want) - set(got))
-    for name, arr in want.items():
-        np.testing.assert_array_equal(got[name], arr, err_msg=name)  # NaN == NaN here
+    return sweep_grid.stored(store, name)
 
 
 def test_sweep_equals_kernel_point_by_point(cluster, reference, tmp_path, capsys):
