@@ -7,7 +7,10 @@ coefficients are read from a per-point table at the half-step phases by integer 
 that falls on a step boundary always lands on the same side. The few steps of a period that
 contain a switch of the piecewise coefficients (or end at one) are integrated instead as RK4
 substeps ending at the switch, with the one-sided rows of :func:`workers._model.tabulate_splits`,
-so that RK4 keeps its fourth order across the jumps.
+so that RK4 keeps its fourth order across the jumps. A step (or substep) in which the dynamic
+transmission error crosses a backlash boundary ``X = +-1``, where the slope of the backlash force
+jumps, is redone as RK4 substeps that meet at the crossing (:func:`_crossing_step`), for the same
+reason; the perturbed LLE trajectory takes the same steps.
 """
 
 from __future__ import annotations
@@ -62,20 +65,180 @@ def _rk4_rows(model_id, y, table, r0, r1, r2, pp, h):
 
 
 @njit(**INLINE_FLAGS)
-def _rk4_step(model_id, y, table, i2, n2, pp, h):
-    """One classical RK4 step of ``y`` (in place), coefficients at half-step phase rows."""
-    i_end = i2 + 2
-    if i_end >= n2:
-        i_end -= n2
-    _rk4_rows(model_id, y, table, i2, i2 + 1, i_end, pp, h)
+def _crossed(x0, x1, skip):
+    """Backlash level (+1 or -1) whose sign ``X - level`` differs between ``x0`` and ``x1``
+    (0 if none; ``skip`` is a level that is not tested)."""
+    up = skip != 1 and (x0 - 1.0) * (x1 - 1.0) < 0.0
+    down = skip != -1 and (x0 + 1.0) * (x1 + 1.0) < 0.0
+    if up and down:
+        # both flanks in one step: the one reached first along the chord
+        return 1 if abs(x0 - 1.0) < abs(x0 + 1.0) else -1
+    if up:
+        return 1
+    if down:
+        return -1
+    return 0
+
+
+@njit(**INLINE_FLAGS)
+def _lagrange_row(table, rm, r0, r1, r2, r3, theta, out, k):
+    """Row ``k`` of ``out``: the coefficients at fraction ``theta`` of a step, interpolated
+    through its start, mid and end rows ``r0``, ``r1``, ``r2`` of ``table`` (phases 0, 1/2, 1):
+    the quartic also through the neighbouring half-step rows ``rm``, ``r3`` (phases -1/2, 3/2)
+    when ``rm >= 0``, else the quadratic (for rows that end at a coefficient switch)."""
+    if rm < 0:
+        l0 = 2.0 * (theta - 0.5) * (theta - 1.0)
+        l1 = -4.0 * theta * (theta - 1.0)
+        l2 = 2.0 * theta * (theta - 0.5)
+        for c in range(table.shape[1]):
+            out[k, c] = l0 * table[r0, c] + l1 * table[r1, c] + l2 * table[r2, c]
+        return
+    u = 2.0 * theta + 1.0  # nodes at u = 0 .. 4
+    u0, u1, u2, u3, u4 = u, u - 1.0, u - 2.0, u - 3.0, u - 4.0
+    lm = u1 * u2 * u3 * u4 / 24.0
+    l0 = -u0 * u2 * u3 * u4 / 6.0
+    l1 = u0 * u1 * u3 * u4 / 4.0
+    l2 = -u0 * u1 * u2 * u4 / 6.0
+    l3 = u0 * u1 * u2 * u3 / 24.0
+    for c in range(table.shape[1]):
+        out[k, c] = (lm * table[rm, c] + l0 * table[r0, c] + l1 * table[r1, c]
+                     + l2 * table[r2, c] + l3 * table[r3, c])
+
+
+@njit(**INLINE_FLAGS)
+def _sub_rows(table, rm, r0, r1, r2, r3, a, b, out, k):
+    """Rows ``k .. k + 2`` of ``out``: the coefficients at fractions a, (a + b) / 2, b."""
+    _lagrange_row(table, rm, r0, r1, r2, r3, a, out, k)
+    _lagrange_row(table, rm, r0, r1, r2, r3, 0.5 * (a + b), out, k + 1)
+    _lagrange_row(table, rm, r0, r1, r2, r3, b, out, k + 2)
+
+
+@njit(**INLINE_FLAGS)
+def _hermite_root(level, x0, d0, x1, d1):
+    """Root in (0, 1) of the cubic Hermite interpolant of ``X - level`` (values ``x0``, ``x1``
+    of opposite sign, derivatives ``d0``, ``d1`` per unit fraction): bisection, then Newton."""
+    f0 = x0 - level
+    f1 = x1 - level
+    # p(u) = f0 h00 + d0 h10 + f1 h01 + d1 h11
+    c1 = d0
+    c2 = 3.0 * (f1 - f0) - 2.0 * d0 - d1
+    c3 = 2.0 * (f0 - f1) + d0 + d1
+    lo = 0.0
+    hi = 1.0
+    u = 0.5
+    for _ in range(30):
+        u = 0.5 * (lo + hi)
+        p = f0 + u * (c1 + u * (c2 + u * c3))
+        if (p < 0.0) == (f0 < 0.0):
+            lo = u
+        else:
+            hi = u
+    for _ in range(3):
+        p = f0 + u * (c1 + u * (c2 + u * c3))
+        dp = c1 + u * (2.0 * c2 + 3.0 * u * c3)
+        if dp == 0.0:
+            break
+        un = u - p / dp
+        if un <= lo or un >= hi:
+            break
+        u = un
+    return u
 
 
 @njit(**NJIT_FLAGS)
-def _split_step(model_id, y, n_sub, fraction, rows, pp, h):
+def _crossing_step(model_id, y, ys, table, rm, r0, r1, r2, r3, pp, h, work):
+    """Redo a step of length ``h`` from ``ys`` (into ``y``) in which the DTE crossed a backlash
+    boundary ``X = +-1``, where the backlash force's slope jumps (a step straddling the kink
+    converges only at second-third order).
+
+    The crossing is located on the cubic Hermite interpolant of X (values and derivatives at
+    the ends of the trial step) and the step is taken as an RK4 substep to it and one from it;
+    up to two crossings per step. The substeps' coefficients are interpolated from the table
+    rows (:func:`_lagrange_row`: quartic, error O(h^5), inside a smooth stretch of the
+    coefficients; quadratic, O(h^3), next to a switch, where the piecewise-linear exact forms
+    are still reproduced exactly except for the cosine STE).
+    """
+    dim = y.shape[0]
+    a = 0.0
+    skip = 0
+    for it in range(3):
+        # trial substep [a, 1] from ys
+        _sub_rows(table, rm, r0, r1, r2, r3, a, 1.0, work, 0)
+        for d in range(dim):
+            y[d] = ys[d]
+        _rk4_rows(model_id, y, work, 0, 1, 2, pp, (1.0 - a) * h)
+        if it == 2:
+            return
+        x0, xd0 = _dte(model_id, ys, work, 0)
+        x1, xd1 = _dte(model_id, y, work, 2)
+        level = _crossed(x0, x1, skip)
+        if level == 0:
+            return
+        span = (1.0 - a) * h
+        u = _hermite_root(float(level), x0, xd0 * span, x1, xd1 * span)
+        b = a + u * (1.0 - a)
+        if b <= a or b >= 1.0:
+            return
+        _sub_rows(table, rm, r0, r1, r2, r3, a, b, work, 3)
+        _rk4_rows(model_id, ys, work, 3, 4, 5, pp, (b - a) * h)
+        a = b
+        skip = level
+
+
+@njit(**INLINE_FLAGS)
+def _step_rows(model_id, y, ys, table, r0, r1, r2, pp, h):
+    """RK4 step of ``y`` (in place) over rows ``r0``, ``r1``, ``r2``, keeping its start state in
+    ``ys``; True if the DTE crossed a backlash boundary ``X = +-1`` inside it (then the caller
+    redoes it with :func:`_crossing_step`: a call here would cost the hot loop reference
+    counting on every step)."""
+    for d in range(y.shape[0]):
+        ys[d] = y[d]
+    _rk4_rows(model_id, y, table, r0, r1, r2, pp, h)
+    if model_id == 0:
+        x0 = ys[1] - ys[3] + ys[4] - table[r0, 3]
+        x1 = y[1] - y[3] + y[4] - table[r2, 3]
+    else:
+        x0 = ys[0]
+        x1 = y[0]
+    return (x0 - 1.0) * (x1 - 1.0) < 0.0 or (x0 + 1.0) * (x1 + 1.0) < 0.0
+
+
+@njit(**INLINE_FLAGS)
+def _rk4_step(model_id, y, ys, table, i2, n2, pp, h):
+    """One classical RK4 step of ``y`` (in place), coefficients at half-step phase rows
+    ``i2``, ``i2 + 1``, ``i2 + 2``; True if the caller must redo it with :func:`_redo_step`
+    (:func:`_step_rows`)."""
+    i_end = i2 + 2
+    if i_end >= n2:
+        i_end -= n2
+    return _step_rows(model_id, y, ys, table, i2, i2 + 1, i_end, pp, h)
+
+
+@njit(**NJIT_FLAGS)
+def _redo_step(model_id, y, ys, table, i2, n2, pp, h, work, sstep):
+    """:func:`_crossing_step` for the step of :func:`_rk4_step` (rare, so not inlined); the
+    quartic coefficient interpolation unless a neighbouring step is a split step ``sstep``."""
+    spp = n2 // 2
+    i = i2 // 2
+    rm = i2 - 1 if i2 > 0 else n2 - 1
+    r2 = i2 + 2 if i2 + 2 < n2 else i2 + 2 - n2
+    r3 = i2 + 3 if i2 + 3 < n2 else i2 + 3 - n2
+    for k in range(sstep.shape[0]):
+        s = sstep[k]
+        if s < spp and (s == (i + spp - 1) % spp or s == (i + 1) % spp):
+            rm = -1
+    _crossing_step(model_id, y, ys, table, rm, i2, i2 + 1, r2, r3, pp, h, work)
+
+
+@njit(**NJIT_FLAGS)
+def _split_step(model_id, y, ys, n_sub, fraction, rows, pp, h, work):
     """A step that contains a coefficient switch (a few per period, so not inlined): its RK4
-    substeps, of lengths ``fraction * h``, each with its own one-sided rows (start, mid, end)."""
+    substeps, of lengths ``fraction * h``, each with its own one-sided rows (start, mid, end),
+    each redone by :func:`_crossing_step` if the DTE crossed a backlash boundary inside it."""
     for j in range(n_sub):
-        _rk4_rows(model_id, y, rows[j], 0, 1, 2, pp, fraction[j] * h)
+        if _step_rows(model_id, y, ys, rows[j], 0, 1, 2, pp, fraction[j] * h):
+            _crossing_step(model_id, y, ys, rows[j], -1, 0, 1, 2, -1, pp, fraction[j] * h,
+                           work)
 
 
 @njit(**INLINE_FLAGS)
@@ -153,6 +316,8 @@ def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction, 
     dim = y_start.shape[1]
     y = np.empty(dim)
     yp = np.empty(dim)
+    ys = np.empty(dim)  # start state of the current step (backlash-crossing refinement)
+    work = np.empty((6, tables.shape[2]))
     ring = np.empty((max_period + 1, dim))
     hist = np.empty((settle + 1, max_period + 1))
     counts = np.zeros(max_period + 1, dtype=np.int64)
@@ -179,10 +344,11 @@ def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction, 
             nxt = 0
             for i in range(spp):
                 if i == sstep[nxt]:
-                    _split_step(model_id, y, snsub[nxt], sfrac[nxt], srows[nxt], pp, h)
+                    _split_step(model_id, y, ys, snsub[nxt], sfrac[nxt], srows[nxt], pp, h,
+                                work)
                     nxt += 1
-                else:
-                    _rk4_step(model_id, y, table, 2 * i, n2, pp, h)
+                elif _rk4_step(model_id, y, ys, table, 2 * i, n2, pp, h):
+                    _redo_step(model_id, y, ys, table, 2 * i, n2, pp, h, work, sstep)
             n_used += 1
             st = _check(y, bound)
             if adaptive and st == STATUS_OK:
@@ -222,14 +388,17 @@ def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction, 
                 if x < -1.0:
                     n_back += 1
                 if i == sstep[nxt]:
-                    _split_step(model_id, y, snsub[nxt], sfrac[nxt], srows[nxt], pp, h)
+                    _split_step(model_id, y, ys, snsub[nxt], sfrac[nxt], srows[nxt], pp, h,
+                                work)
                     if with_lle:
-                        _split_step(model_id, yp, snsub[nxt], sfrac[nxt], srows[nxt], pp, h)
+                        _split_step(model_id, yp, ys, snsub[nxt], sfrac[nxt], srows[nxt], pp, h,
+                                    work)
                     nxt += 1
                 else:
-                    _rk4_step(model_id, y, table, 2 * i, n2, pp, h)
-                    if with_lle:
-                        _rk4_step(model_id, yp, table, 2 * i, n2, pp, h)
+                    if _rk4_step(model_id, y, ys, table, 2 * i, n2, pp, h):
+                        _redo_step(model_id, y, ys, table, 2 * i, n2, pp, h, work, sstep)
+                    if with_lle and _rk4_step(model_id, yp, ys, table, 2 * i, n2, pp, h):
+                        _redo_step(model_id, yp, ys, table, 2 * i, n2, pp, h, work, sstep)
             st = _check(y, bound)
             if with_lle and st == STATUS_OK:
                 dist = 0.0
