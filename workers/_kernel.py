@@ -194,6 +194,9 @@ def _step_rows(model_id, y, ys, table, r0, r1, r2, pp, h):
     for d in range(y.shape[0]):
         ys[d] = y[d]
     _rk4_rows(model_id, y, table, r0, r1, r2, pp, h)
+    # X written out rather than read through _dte: the inlined _dte call here (and folding the
+    # three step-dispatch sites of _integrate_chunk into one inlined helper) measured 2-4x
+    # slower per point with identical results (numba 0.68)
     if model_id == 0:
         x0 = ys[1] - ys[3] + ys[4] - table[r0, 3]
         x1 = y[1] - y[3] + y[4] - table[r2, 3]

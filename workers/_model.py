@@ -125,6 +125,15 @@ def _n_trig(g: DimensionlessGroups) -> int:
                g.harmonics if g.stiffness_form == "fourier" else 0)
 
 
+def _harmonic_kappa(g: DimensionlessGroups, cos_sin: list[tuple[np.ndarray, np.ndarray]],
+                    n: int) -> np.ndarray:
+    """kappa = 1 + sum_j kappa_j cos(2 pi j s) at the n phases of ``cos_sin``."""
+    kappa = np.ones(n)
+    for j, kj in enumerate(g.stiffness_harmonics, start=1):
+        kappa = kappa + kj * cos_sin[j - 1][0]
+    return kappa
+
+
 def _exact_rows(g: DimensionlessGroups, s: np.ndarray, side: np.ndarray | None,
                 cos_sin: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
     """gear6dof coefficient rows (kappa, mu phi, mu psi, e, de/dtau) of the exact piecewise forms
@@ -133,9 +142,7 @@ def _exact_rows(g: DimensionlessGroups, s: np.ndarray, side: np.ndarray | None,
     rows = np.zeros((len(s), N_COEF))
     kappa, phi, psi = _pair_terms(g, s, side)
     if g.stiffness_form == "harmonic":
-        kappa = np.ones(len(s))
-        for j, kj in enumerate(g.stiffness_harmonics, start=1):
-            kappa = kappa + kj * cos_sin[j - 1][0]
+        kappa = _harmonic_kappa(g, cos_sin, len(s))
     rows[:, 0] = kappa
     rows[:, 1] = g.friction * phi
     rows[:, 2] = g.friction * psi
@@ -159,9 +166,7 @@ def tabulate(g: DimensionlessGroups, steps_per_period: int) -> np.ndarray:
     cos_sin = [_cos_sin_table(steps_per_period, j) for j in range(1, _n_trig(g) + 1)]
     if g.model == "sdof":
         table = np.zeros((n2, N_COEF))
-        table[:, 0] = 1.0
-        for j, kj in enumerate(g.stiffness_harmonics, start=1):
-            table[:, 0] += kj * cos_sin[j - 1][0]
+        table[:, 0] = _harmonic_kappa(g, cos_sin, n2)
         for j, ej in enumerate(g.ste_harmonics, start=1):
             table[:, 3] += ej * (j * g.mesh_frequency) ** 2 * cos_sin[j - 1][0]
         return table
