@@ -1,7 +1,7 @@
 """gearatlas catalogs: the regime atlas store (the only module that knows its zarr layout),
 opening and listing sweeps in xarray, decoding the CF regime flags, and the plots.
 
-Writing (used by ``pipeline``): :func:`create_sweep`, :func:`write_chunk`,
+Writing (used by ``pipeline``): :func:`create_sweep`, :func:`open_writer`, :func:`write_chunk`,
 :func:`completed_chunks`, :func:`sweep_lock`. Reading: :func:`open_sweep`, :func:`open_atlas`,
 :func:`list_sweeps`, :func:`sweep_summary` and the regime helpers. Plots return the
 :class:`matplotlib.figure.Figure` and write PNG or SVG when given a path.
@@ -30,7 +30,14 @@ from ._plots import (
     plot_separation_map,
 )
 from ._schema import NOT_COMPUTED, NOT_COMPUTED_LABEL, SCHEMA_VERSION, VARIABLES
-from ._store import completed_chunks, create_sweep, sweep_lock, write_chunk
+from ._store import (
+    SweepWriter,
+    completed_chunks,
+    create_sweep,
+    open_writer,
+    sweep_lock,
+    write_chunk,
+)
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -39,6 +46,8 @@ __all__ = [
     "NOT_COMPUTED_LABEL",
     "create_sweep",
     "write_chunk",
+    "open_writer",
+    "SweepWriter",
     "completed_chunks",
     "sweep_lock",
     "open_sweep",

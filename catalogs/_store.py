@@ -5,6 +5,7 @@ The layout itself is defined in :mod:`catalogs._schema`; this module only applie
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import errno
 import importlib.metadata
@@ -20,13 +21,15 @@ import dask.array as da
 import numpy as np
 import xarray as xr
 import zarr
+from zarr.core.sync import sync as zarr_sync  # zarr's own event loop and thread
 
 import workers
 from workers import InputError
 
 from . import _schema as S
 
-__all__ = ["create_sweep", "write_chunk", "completed_chunks", "sweep_lock"]
+__all__ = ["create_sweep", "open_writer", "SweepWriter", "write_chunk", "completed_chunks",
+           "sweep_lock"]
 
 
 # --------------------------------------------------------------------------- store checks
@@ -498,10 +501,90 @@ def _open_group(store, name: str, mode: str):
     return path, zarr.open_group(path, path=name, mode=mode, use_consolidated=False)
 
 
-def _grid(group) -> tuple[tuple[int, int], tuple[int, int]]:
-    shape = tuple(group["regime"].shape)
-    chunks = tuple(int(c) for c in group.attrs["chunk_shape"])
-    return shape, chunks
+class SweepWriter:
+    """The writer of one sweep's chunks: its arrays opened once, each chunk written in one go.
+
+    Made by :func:`open_writer`; :func:`write_chunk` is the one-chunk shortcut. The pipeline
+    keeps one for a whole run, so a chunk costs no metadata reads, and the variables of a chunk
+    are encoded and written concurrently (one round trip through zarr's event loop instead of
+    one per variable).
+    """
+
+    def __init__(self, store, name: str):
+        self.path, group = _open_group(store, name, "r+")
+        self.name = name
+        self._targets = {vname: group[vname] for vname in S.VARIABLES}
+        self._done = group[S.DONE_VARIABLE]
+        self.shape = tuple(self._targets["regime"].shape)
+        self.chunks = tuple(int(c) for c in group.attrs["chunk_shape"])
+        self.grid = S.chunk_grid(self.shape, self.chunks)
+
+    def write(self, chunk_index: tuple[int, int], result) -> None:
+        """Write one pipeline chunk's results into its region, then mark it done.
+
+        Parameters
+        ----------
+        chunk_index : (int, int)
+            Position of the chunk in the chunk grid (row, column).
+        result : workers.ChunkResult
+            What :func:`workers.run_chunk` returned for that chunk's points.
+
+        Raises
+        ------
+        InputError
+            For a chunk index outside the grid or a result whose variables, shapes or dtypes do
+            not match the chunk; nothing is written then.
+        """
+        index, slices, arrays = self._checked(chunk_index, result)
+        targets = self._targets
+
+        async def write_all():
+            await asyncio.gather(*(targets[v].async_array.setitem(slices, a)
+                                   for v, a in arrays.items()))
+
+        zarr_sync(write_all())  # returns once every variable's chunk object is written
+        self._done[index] = 1
+
+    def _checked(self, chunk_index, result):
+        name, grid = self.name, self.grid
+        try:
+            index = tuple(int(i) for i in chunk_index)
+            ok = len(index) == 2 and all(0 <= i < n for i, n in zip(index, grid, strict=True))
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise InputError(f"chunk_index={chunk_index!r} is outside the chunk grid {grid!r} "
+                             f"of sweep {name!r}; give (row, col) with 0 <= row < {grid[0]}, "
+                             f"0 <= col < {grid[1]}")
+        slices = S.chunk_slices(self.shape, self.chunks, index)
+        block = tuple(s.stop - s.start for s in slices)
+        variables = result.variables() if hasattr(result, "variables") else dict(result)
+        if set(variables) != set(S.VARIABLES):
+            missing = sorted(set(S.VARIABLES) - set(variables))
+            extra = sorted(set(variables) - set(S.VARIABLES))
+            raise InputError(f"result for chunk {index!r} of sweep {name!r} has missing "
+                             f"variables {missing!r} and unknown ones {extra!r}; pass a "
+                             "workers.ChunkResult")
+        arrays = {}
+        for vname, spec in S.VARIABLES.items():
+            arr = np.asarray(variables[vname])
+            want = block + ((self._targets[vname].shape[-1],) if spec.extra_dim else ())
+            if arr.shape != want:
+                raise InputError(f"variable {vname!r} of the result for chunk {index!r} of "
+                                 f"sweep {name!r} has shape {arr.shape!r}, the chunk needs "
+                                 f"{want!r}; run the chunk's own points with the sweep's "
+                                 "integration settings")
+            if not np.can_cast(arr.dtype, spec.dtype, casting="same_kind"):
+                raise InputError(f"variable {vname!r} of the result for chunk {index!r} has "
+                                 f"dtype {arr.dtype.name!r}, which does not fit the stored "
+                                 f"{spec.dtype!r}")
+            arrays[vname] = arr.astype(spec.dtype, copy=False)
+        return index, slices, arrays
+
+
+def open_writer(store, name: str) -> SweepWriter:
+    """A :class:`SweepWriter` for sweep ``name`` (made by :func:`create_sweep`) of ``store``."""
+    return SweepWriter(store, name)
 
 
 def write_chunk(store, name: str, chunk_index: tuple[int, int], result) -> None:
@@ -527,44 +610,10 @@ def write_chunk(store, name: str, chunk_index: tuple[int, int], result) -> None:
     -----
     The region is exactly one zarr chunk of every variable, so concurrent writers of other
     chunks never touch the same object. ``chunk_done`` is set only after every variable's
-    write returned, so an interrupted write leaves the chunk pending (it is recomputed).
+    write returned, so an interrupted write leaves the chunk pending (it is recomputed). To
+    write many chunks, keep one :func:`open_writer`.
     """
-    path, group = _open_group(store, name, "r+")
-    shape, chunks = _grid(group)
-    grid = S.chunk_grid(shape, chunks)
-    try:
-        index = tuple(int(i) for i in chunk_index)
-        ok = len(index) == 2 and all(0 <= i < n for i, n in zip(index, grid, strict=True))
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise InputError(f"chunk_index={chunk_index!r} is outside the chunk grid {grid!r} of "
-                         f"sweep {name!r}; give (row, col) with 0 <= row < {grid[0]}, "
-                         f"0 <= col < {grid[1]}")
-    slices = S.chunk_slices(shape, chunks, index)
-    block = tuple(s.stop - s.start for s in slices)
-    variables = result.variables() if hasattr(result, "variables") else dict(result)
-    if set(variables) != set(S.VARIABLES):
-        missing = sorted(set(S.VARIABLES) - set(variables))
-        extra = sorted(set(variables) - set(S.VARIABLES))
-        raise InputError(f"result for chunk {index!r} of sweep {name!r} has missing variables "
-                         f"{missing!r} and unknown ones {extra!r}; pass a workers.ChunkResult")
-    targets = {vname: group[vname] for vname in S.VARIABLES}  # one metadata read each
-    arrays = {}
-    for vname, spec in S.VARIABLES.items():
-        arr = np.asarray(variables[vname])
-        want = block + ((targets[vname].shape[-1],) if spec.extra_dim else ())
-        if arr.shape != want:
-            raise InputError(f"variable {vname!r} of the result for chunk {index!r} of sweep "
-                             f"{name!r} has shape {arr.shape!r}, the chunk needs {want!r}; run "
-                             "the chunk's own points with the sweep's integration settings")
-        if not np.can_cast(arr.dtype, spec.dtype, casting="same_kind"):
-            raise InputError(f"variable {vname!r} of the result for chunk {index!r} has dtype "
-                             f"{arr.dtype.name!r}, which does not fit the stored {spec.dtype!r}")
-        arrays[vname] = arr.astype(spec.dtype, copy=False)
-    for vname, arr in arrays.items():
-        targets[vname][slices] = arr
-    group[S.DONE_VARIABLE][index] = 1
+    open_writer(store, name).write(chunk_index, result)
 
 
 def completed_chunks(store, name: str) -> set[tuple[int, int]]:

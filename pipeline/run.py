@@ -208,7 +208,8 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
 
                     client = Client(cluster)
                 summary.scheduler = client.scheduler.address
-                _stream(client, spec, todo, summary, progress=progress,
+                writer = catalogs.open_writer(spec.store, spec.name)
+                _stream(client, spec, todo, writer, summary, progress=progress,
                         max_in_flight=max_in_flight, after_write=_after_write)
     finally:
         if client is not None:
@@ -221,7 +222,7 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
     return summary
 
 
-def _stream(client, spec: SweepSpec, todo: list[Chunk], summary: SweepSummary, *,
+def _stream(client, spec: SweepSpec, todo: list[Chunk], writer, summary: SweepSummary, *,
             progress: bool, max_in_flight: int | None, after_write) -> None:
     """Submit ``todo`` keeping at most ``max_in_flight`` chunks pending; write each as it lands.
 
@@ -232,7 +233,6 @@ def _stream(client, spec: SweepSpec, todo: list[Chunk], summary: SweepSummary, *
     from distributed import as_completed
     from tqdm import tqdm
 
-    import catalogs
     import workers as _workers
 
     def limit() -> int:
@@ -288,7 +288,7 @@ def _stream(client, spec: SweepSpec, todo: list[Chunk], summary: SweepSummary, *
                     f"retries: {type(exc).__name__}: {exc}; the chunks already stored are "
                     "kept, rerun the same command to resume") from exc
             future.release()
-            catalogs.write_chunk(spec.store, spec.name, chunk.index, result)
+            writer.write(chunk.index, result)
             counts += _count_regimes(result.regime)
             del result
             summary.chunks_written += 1
