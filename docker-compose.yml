@@ -9,6 +9,12 @@ x-gearatlas: &gearatlas
   image: gearatlas:latest
   volumes:
     - atlas:/data
+  environment:        # pipeline.run.CLUSTER_CONFIG, the embedded cluster's quiet dask settings
+    DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED: "False"
+    DASK_DISTRIBUTED__ADMIN__TICK__INTERVAL: "500ms"
+    DASK_DISTRIBUTED__WORKER__MEMORY__MONITOR_INTERVAL: "500ms"
+    DASK_DISTRIBUTED__ADMIN__SYSTEM_MONITOR__INTERVAL: "1s"
+    MALLOC_MMAP_THRESHOLD_: "33554432"   # inherited by the worker processes
 
 services:
   scheduler:

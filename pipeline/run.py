@@ -22,7 +22,7 @@ from workers import REGIMES, InputError
 from .plan import Chunk, plan_chunks
 from .spec import SweepSpec, load_spec
 
-__all__ = ["run_sweep", "SweepSummary", "local_cluster", "TASK_RETRIES"]
+__all__ = ["run_sweep", "SweepSummary", "local_cluster", "CLUSTER_CONFIG", "TASK_RETRIES"]
 
 #: Retries of a chunk task whose worker raised (a lost worker is rescheduled by the scheduler).
 TASK_RETRIES = 3
@@ -90,18 +90,42 @@ class SweepSummary:
         ])
 
 
+#: dask settings of the embedded cluster (and ``gearatlas cluster``). A chunk is one long call
+#: into compiled code, so dask's background sampling only takes CPU from the cores the kernel
+#: runs on (with the client on the same cores): no statistical profiler (it samples every
+#: worker thread's stack every 10 ms, and sees one compiled frame), and the event-loop tick,
+#: memory and system monitors at 0.5-1 s instead of 20 / 100 / 500 ms. Measured on 2 cores:
+#: a warm idle cluster's client process 3 % -> 0.6 % of a core, each worker 2 % -> 0.4 %.
+#: The nanny starts workers with glibc's ``MALLOC_TRIM_THRESHOLD_`` set, which also fixes the
+#: mmap threshold at 128 KiB, so every chunk's large result arrays are fresh mmaps that fault
+#: in page by page: run_chunk took 2.7 % longer (6.02 s instead of 5.86 s for 16 chunks of 128
+#: reduced-period points). ``MALLOC_MMAP_THRESHOLD_`` at glibc's 32 MiB maximum takes them from
+#: the heap again (5.87 s); memory is still trimmed. The docker compose services get the same
+#: settings as environment variables.
+CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.worker.memory.monitor-interval": "500ms",
+    "distributed.admin.system-monitor.interval": "1s",
+    "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": 32 * 1024 * 1024,
+}
+
+
 def local_cluster(n_workers: int = 2, **kwargs: Any):
     """The embedded cluster: worker processes, one thread each, everything on 127.0.0.1.
 
     Scheduler, workers, nannies and the HTTP/dashboard server all bind to the loopback
-    interface (dashboard on a free port), so nothing is reachable from other machines.
+    interface (dashboard on a free port), so nothing is reachable from other machines. The
+    scheduler and the workers (also those a nanny restarts) run with :data:`CLUSTER_CONFIG`.
     """
+    import dask
     from distributed import LocalCluster
 
     opts = dict(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                 dashboard_address="127.0.0.1:0")
     opts.update(kwargs)
-    return LocalCluster(**opts)
+    with dask.config.set(CLUSTER_CONFIG):  # read by the scheduler and captured by each nanny
+        return LocalCluster(**opts)
 
 
 def _connect(scheduler: str):

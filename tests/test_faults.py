@@ -410,6 +410,13 @@ def test_embedded_cluster_listens_only_on_loopback(tmp_path):
         assert all(a.startswith("tcp://127.0.0.1:") for a in info["workers"])
         assert all(w["nanny"].startswith("tcp://127.0.0.1:") for w in info["workers"].values())
         assert set(client.nthreads().values()) == {1}
+        # the quiet settings reached the scheduler and every worker: no statistical profiler
+        assert not any(client.run(lambda dask_worker: "profile" in
+                                  dask_worker.periodic_callbacks).values())
+        assert client.run_on_scheduler(lambda dask_scheduler: dask_scheduler._tick_interval) \
+            == 0.5
+        assert set(client.run(os.environ.get, "MALLOC_MMAP_THRESHOLD_").values()) == {
+            str(32 * 1024 * 1024)}
         pids = set(client.run(os.getpid).values())
         me = psutil.Process()
         listening = _listening([me, *me.children(recursive=True)])
