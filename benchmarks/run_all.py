@@ -62,14 +62,14 @@ def summary_rows(out: Path) -> list[list[str]]:
     s = _load(out, "scaling")
     if s is not None:
         f = s["figures"]
-        for case, label in (("reduced", "reduced periods"), ("default", "default settings")):
+        for case, label in (("default", "default settings"), ("reduced", "reduced periods")):
             c = f[case]
             rows.append([f"speed-up, 2 workers vs 1, pipeline end to end ({label})",
                          f"{c['speedup_2_vs_1']:.2f}x", ">= 1.8x", "scaling.md"])
             rows.append([f"end-to-end throughput on 2 workers, of 2 x single-core kernel "
                          f"({label})", f"{100 * c['efficiency_2']:.0f} %", ">= 90 %",
                          "scaling.md"])
-        c = f["reduced"]
+        c = f["default"]
         rows.append(["two bare kernel processes side by side (this machine's ceiling)",
                      f"{c['kernel_pair_points_per_s'] / c['kernel_points_per_s']:.2f}x", "",
                      "scaling.md"])

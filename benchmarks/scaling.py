@@ -3,12 +3,15 @@
 Issue 5: "the same sweep on 1 and 2 workers: speed-up >= 1.8x; end-to-end sweep throughput
 (dask + zarr included) >= 90% of the workers x single-core kernel throughput". Measured side by
 side in one run, interleaved (every configuration once per round, several rounds, the best of
-each kept), for two sweeps of the default ``gear6dof`` model: one with reduced periods (the
-scaling sweep proper) and one at the default integration settings (which also gives the
-per-point cost and the store size that the README's 1000 x 1000 arithmetic uses):
+each kept), for two sweeps of the default ``gear6dof`` model: one at the default integration
+settings, what a user runs (the scaling sweep proper; it also gives the per-point cost and the
+store size that the README's 1000 x 1000 arithmetic uses), and one with reduced periods, whose
+points cost a quarter as much, so that the per-task work of dask and zarr weighs four times more:
 
-- kernel: ``workers.run_chunk`` on the sweep's own chunks, one after another in this process
-  (numba warm): the single-core kernel throughput;
+- kernel: ``workers.run_chunk`` on the sweep's own chunks, one after another in one bare
+  process (numba warm, no dask, no zarr, the other core idle): the single-core kernel
+  throughput. Not in this process, which hosts the benchmark's two warm clusters' schedulers
+  and nannies;
 - kernel pair: the same chunks split over two bare processes (no dask, no zarr): what this
   machine's two cores give at best;
 - N workers: ``pipeline.run_sweep`` into a fresh zarr store in a temporary directory, on a
@@ -49,13 +52,11 @@ def make_spec(name: str, store: str, shape: tuple[int, int], chunks: tuple[int, 
               "mesh_frequency": {"start": 0.3, "stop": 2.5, "num": shape[1]}})
 
 
-def kernel_seconds(spec: SweepSpec) -> float:
-    """Seconds to compute every chunk of ``spec`` with run_chunk in this process."""
-    t0 = time.perf_counter()
-    for chunk in plan_chunks(spec):
-        workers.run_chunk(spec.model, spec.resolved_params, chunk.varying(),
-                          integration=spec.integration, thresholds=spec.thresholds)
-    return time.perf_counter() - t0
+def kernel_seconds(spec: SweepSpec, pool) -> float:
+    """Seconds to compute every chunk of ``spec`` with run_chunk in one bare pool process."""
+    chunks = [c.varying() for c in plan_chunks(spec)]
+    return pool.submit(_compute_chunks, spec.model, spec.resolved_params, chunks,
+                       spec.integration, spec.thresholds).result()
 
 
 def store_bytes(path: str) -> tuple[int, int, int, int]:
@@ -160,7 +161,7 @@ def _case_table(name: str, n_points: int, best: dict, compute: dict, client_cpu:
     speedup = best[1] / best[2]
     eff = {n: rate[n] / (n * kern_rate) for n in (1, 2)}
     rows = [
-        ["kernel: run_chunk in this process", 1, best["kernel"], kern_rate, "", "100 %", "",
+        ["kernel: run_chunk in 1 bare process", 1, best["kernel"], kern_rate, "", "100 %", "",
          "", ""],
         ["kernel: 2 bare processes side by side", 2, best["pair"], pair_rate,
          f"{best['kernel'] / best['pair']:.2f}x", f"{100 * pair_rate / (2 * kern_rate):.1f} %",
@@ -213,10 +214,12 @@ def main(argv=None) -> int:
     started = time.time()
     busy = wait_quiet(args.wait_quiet) if args.wait_quiet > 0 else None
     if args.smoke:
-        cases = {"reduced": ((4, 8), (2, 4), SMOKE), "default": ((2, 4), (2, 2), SMOKE)}
+        cases = {"default": ((2, 4), (2, 2), SMOKE), "reduced": ((4, 8), (2, 4), SMOKE),
+                 "reduced-large-chunks": ((4, 8), (2, 8), SMOKE)}
         repeats = 1
     else:
-        cases = {"reduced": ((16, 128), (8, 16), REDUCED), "default": ((16, 64), (8, 16), None)}
+        cases = {"default": ((16, 128), (8, 16), None), "reduced": ((16, 128), (8, 16), REDUCED),
+                 "reduced-large-chunks": ((16, 128), (8, 32), REDUCED)}
         repeats = max(1, args.repeats)
     tmp = tempfile.mkdtemp(prefix="gearatlas-bench-")
     inf = float("inf")
@@ -233,7 +236,6 @@ def main(argv=None) -> int:
     try:
         with ForeignCPU() as foreign:
             probes = {c: spec_of(c, "probe") for c in cases}
-            warm_worker("gear6dof")  # numba warm in this process
             pool = ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn"))
             clusters = {}
             try:
@@ -247,7 +249,7 @@ def main(argv=None) -> int:
                 for r in range(repeats):
                     for case, probe in probes.items():
                         b = best[case]
-                        b["kernel"] = min(b["kernel"], kernel_seconds(probe))
+                        b["kernel"] = min(b["kernel"], kernel_seconds(probe, pool))
                         b["pair"] = min(b["pair"], kernel_pair_seconds(probe, pool))
                         for n in (1, 2):
                             sec, cpu, comp, heads[case] = timed_sweep(
@@ -279,8 +281,9 @@ def main(argv=None) -> int:
                                 cold if case == "reduced" else {})
         figures[case] = fig
         shape, chunks, _ = cases[case]
-        title = ("Reduced periods (the scaling sweep)" if case == "reduced"
-                 else "Default integration settings")
+        title = {"default": "Default integration settings (the scaling sweep)",
+                 "reduced": "Reduced periods (a quarter of the cost per point)",
+                 "reduced-large-chunks": "Reduced periods, chunks twice as large"}[case]
         sections.append((f"{title}: {shape[0]} x {shape[1]} points, chunks {chunks[0]} x "
                          f"{chunks[1]} ({len(plan_chunks(probe))} tasks)", body))
     d = figures["default"]
@@ -300,8 +303,8 @@ def main(argv=None) -> int:
         ["sweep", "points", "chunks", "raw bytes/point (schema)", "stored chunk bytes/point",
          "all files bytes/point", "disk bytes/point", "files", "compression ratio"], srows)))
     figures.update({  # the headline figures, for run_all
-        "speedup_2_vs_1": figures["reduced"]["speedup_2_vs_1"],
-        "efficiency_2": figures["reduced"]["efficiency_2"],
+        "speedup_2_vs_1": figures["default"]["speedup_2_vs_1"],
+        "efficiency_2": figures["default"]["efficiency_2"],
         "default_core_ms_per_point": d["pipeline_core_ms_per_point_2"],
     })
     notes = [

@@ -57,7 +57,8 @@ def test_scaling_table(results):
     md, doc = _doc(results, "scaling")
     fig = doc["figures"]
     assert fig["reduced"]["points"] == 4 * 8 and fig["default"]["points"] == 2 * 4
-    for case in ("reduced", "default"):
+    assert fig["reduced-large-chunks"]["points"] == 4 * 8
+    for case in ("reduced", "default", "reduced-large-chunks"):
         for key in ("kernel_points_per_s", "kernel_pair_points_per_s",
                     "pipeline_points_per_s_1", "pipeline_points_per_s_2", "speedup_2_vs_1",
                     "efficiency_2"):
@@ -67,7 +68,7 @@ def test_scaling_table(results):
     # poincare 16 x 8, two spectral-line arrays 5 x 8 each, two 10-component states x 8
     assert fig["store"]["default"]["raw"] == 64 + 16 * 8 + 2 * 5 * 8 + 2 * 10 * 8
     assert fig["store"]["default"]["points"] == 2 * 4
-    assert md.count("| pipeline, warm cluster of 2 | 2 |") == 2  # one table per sweep
+    assert md.count("| pipeline, warm cluster of 2 | 2 |") == 3  # one table per sweep
     assert "## Store size" in md
 
 
