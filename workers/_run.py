@@ -19,6 +19,7 @@ from ._model import (
     N_POINT_PARAMS,
     STATE_NAMES,
     STATE_SIZE,
+    _dte,
     initial_state,
     point_parameters,
     tabulate_splits,
@@ -255,13 +256,11 @@ def _integrate(model: str, groups: list[DimensionlessGroups], integration: Integ
     var = np.maximum(stats[:, 1] / n_steps - mean**2, 0.0)
     order_axis, amp = analysis.spectrum(np.nan_to_num(series), spsp)
     line_order, line_amp = analysis.dominant_lines(order_axis, amp)
-    if model == "gear6dof":
-        e0 = tables[:, 0, 3][:, None]
-        poincare_dte = poincare[:, :, 1] - poincare[:, :, 3] + poincare[:, :, 4] - e0
-        poincare_vel = (poincare[:, :, 6] - poincare[:, :, 8] + poincare[:, :, 9]
-                        - tables[:, 0, 4][:, None])
-    else:
-        poincare_dte, poincare_vel = poincare[:, :, 0], poincare[:, :, 1]
+    # X and X' at the Poincare samples (phase 0, table row 0) with the model's own formula,
+    # run as numpy: components first, and a table whose [0, column] is one value per point
+    states = np.moveaxis(poincare, -1, 0)
+    row0 = tables[:, :1, :].transpose(1, 2, 0)[..., None]
+    poincare_dte, poincare_vel = _dte.py_func(MODEL_IDS[model], states, row0, 0)
     out = dict(
         regime=regime, period=period, lle=lle, lle_error=lle_err,
         dte_mean=mean, dte_rms=np.sqrt(var), dte_peak_to_peak=stats[:, 3] - stats[:, 2],
