@@ -588,30 +588,17 @@ def open_writer(store, name: str) -> SweepWriter:
 
 
 def write_chunk(store, name: str, chunk_index: tuple[int, int], result) -> None:
-    """Write one pipeline chunk's results into its region, then mark it done.
+    """Write one pipeline chunk of sweep ``name`` (made by :func:`create_sweep`) of ``store``.
 
-    Parameters
-    ----------
-    store : str or path
-    name : str
-        The sweep, created by :func:`create_sweep`.
-    chunk_index : (int, int)
-        Position of the chunk in the chunk grid (row, column).
-    result : workers.ChunkResult
-        What :func:`workers.run_chunk` returned for that chunk's points.
-
-    Raises
-    ------
-    InputError
-        For an unknown sweep, a chunk index outside the grid or a result whose variables,
-        shapes or dtypes do not match the chunk; nothing is written then.
+    ``open_writer(store, name).write(chunk_index, result)``: see :meth:`SweepWriter.write` for
+    the arguments and errors (an unknown sweep is an InputError too). To write many chunks,
+    keep one :func:`open_writer`.
 
     Notes
     -----
     The region is exactly one zarr chunk of every variable, so concurrent writers of other
     chunks never touch the same object. ``chunk_done`` is set only after every variable's
-    write returned, so an interrupted write leaves the chunk pending (it is recomputed). To
-    write many chunks, keep one :func:`open_writer`.
+    write returned, so an interrupted write leaves the chunk pending (it is recomputed).
     """
     open_writer(store, name).write(chunk_index, result)
 
