@@ -511,7 +511,7 @@ class SweepWriter:
     """
 
     def __init__(self, store, name: str):
-        self.path, group = _open_group(store, name, "r+")
+        _, group = _open_group(store, name, "r+")
         self.name = name
         self._targets = {vname: group[vname] for vname in S.VARIABLES}
         self._done = group[S.DONE_VARIABLE]

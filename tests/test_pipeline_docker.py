@@ -73,23 +73,14 @@ def test_compose_runs_with_the_embedded_cluster_settings(compose):
 
     for name, service in compose["services"].items():
         env = {k: str(v) for k, v in service["environment"].items()}
+        assert len(env) == len(CLUSTER_CONFIG), name  # one variable per setting, no others
         got = dask.config.collect_env(env)  # how dask itself reads DASK_* variables
-        want = {}
         for key, value in CLUSTER_CONFIG.items():
             if key.startswith("distributed.nanny.pre-spawn-environ."):
                 # plain variables: dask lower-cases DASK_* names, and workers inherit these
                 assert env[key.rsplit(".", 1)[1]] == str(value), (name, key)
-                continue
-            node = want
-            *parents, leaf = key.split(".")
-            for part in parents:
-                node = node.setdefault(part, {})
-            node[leaf] = value
-        assert _canon(got) == _canon(want), name
-
-
-def _canon(tree):
-    return {k.replace("-", "_"): _canon(v) if isinstance(v, dict) else v for k, v in tree.items()}
+            else:
+                assert dask.config.get(key, config=got) == value, (name, key)
 
 
 def test_compose_commands_are_the_real_clis(compose):
