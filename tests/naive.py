@@ -54,10 +54,11 @@ __all__ = [
     "d_fourier",
 ]
 
-#: MODEL.md's illustrative default parameter set (SI units unless stated). ``mesh_frequency``,
+#: MODEL.md's illustrative default parameter sets (SI units unless stated): the sdof model's,
+#: which gear6dof shares, and gear6dof's on top of them. ``mesh_frequency``,
 #: ``harmonics``, ``stiffness_harmonics``, ``x0`` and ``v0`` are not fixed by MODEL.md: tests
 #: always pass them explicitly when they matter.
-GEAR6DOF_DEFAULTS: dict = {
+SDOF_DEFAULTS: dict = {
     "mesh_frequency": 1.0,
     "mesh_damping": 0.03,
     "load": 0.05,
@@ -65,6 +66,10 @@ GEAR6DOF_DEFAULTS: dict = {
     "ste_harmonics": (0.05,),
     "x0": 1.0,
     "v0": 0.0,
+}
+
+GEAR6DOF_DEFAULTS: dict = {
+    **SDOF_DEFAULTS,
     "module": 3e-3,
     "teeth_pinion": 28,
     "teeth_gear": 42,
@@ -79,16 +84,6 @@ GEAR6DOF_DEFAULTS: dict = {
     "friction": 0.05,
     "stiffness_form": "rectangular",
     "harmonics": 15,
-}
-
-SDOF_DEFAULTS: dict = {
-    "mesh_frequency": 1.0,
-    "mesh_damping": 0.03,
-    "load": 0.05,
-    "stiffness_harmonics": (0.2,),
-    "ste_harmonics": (0.05,),
-    "x0": 1.0,
-    "v0": 0.0,
 }
 
 
