@@ -165,8 +165,9 @@ def sweep_settings(ds: xr.Dataset) -> dict[str, Any]:
         "model": a["model"],
         "axes": tuple(a["axes"]),
         "params": params,
-        "integration": workers.Integration(**integ),
-        "thresholds": workers.Thresholds(**thr),
+        # a sweep stored before a setting existed was computed at its legacy value
+        "integration": workers.Integration(**{**workers.LEGACY_VALUES["integration"], **integ}),
+        "thresholds": workers.Thresholds(**{**workers.LEGACY_VALUES["thresholds"], **thr}),
         "continuation": bool(a.get("continuation", False)),
     }
 

@@ -84,6 +84,11 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     out += [f"  {k:<16}{v:>8}  {100 * v / total:5.1f}%" for k, v in s["regime_counts"].items()]
     out += ["", "status:"]
     out += [f"  {k:<16}{v:>8}  {100 * v / total:5.1f}%" for k, v in s["status_counts"].items()]
+    computed = total - s["status_counts"].get("not_computed", 0)
+    not_ok = computed - s["status_counts"].get("ok", 0)
+    if computed:
+        out += [f"  labels not ok: {not_ok} of {computed} computed points "
+                f"({100 * not_ok / computed:.1f}%): a longer run may change them"]
     out += ["", f"continuation along the frequency axis: {'yes' if s['continuation'] else 'no'}",
             "", "fixed parameters:"]
     out += [f"  {k} = {_fmt(v)}" for k, v in s["params"].items()]

@@ -48,6 +48,7 @@ from workers import (
     InputError,
     Integration,
     Thresholds,
+    canonical_settings,
     parameter_names,
     resolve_parameters,
     split_settings,
@@ -481,8 +482,7 @@ class SweepSpec:
             "model": self.model,
             "axes": [[a.name, a.spacing, [repr(v) for v in a.values]] for a in self.axes],
             "params": self.resolved_params,
-            "integration": self.integration.as_dict(),
-            "thresholds": self.thresholds.as_dict(),
+            **canonical_settings(self.integration, self.thresholds),
             "chunks": list(self.chunks),
             "initial": self.initial,
         }

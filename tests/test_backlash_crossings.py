@@ -12,6 +12,7 @@ from functools import cache
 
 import naive
 import numpy as np
+from workers_settings import KERNEL_ONLY
 
 import workers
 
@@ -39,7 +40,8 @@ def _naive(case: str) -> tuple[np.ndarray, np.ndarray]:
 def _errors(params: dict, reference: np.ndarray) -> np.ndarray:
     errors = []
     for steps in STEPS:
-        settings = workers.Integration(steps_per_period=steps, transient_periods=TRANSIENT,
+        settings = workers.Integration(
+            **KERNEL_ONLY, steps_per_period=steps, transient_periods=TRANSIENT,
                                        sample_periods=SAMPLES, max_period=4, lle=False,
                                        spectrum_samples_per_period=8)
         r = workers.run_point("sdof", params, integration=settings)

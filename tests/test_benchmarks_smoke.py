@@ -94,3 +94,17 @@ def test_run_all_summary(results):
     assert "speed-up, 2 workers vs 1" in summary and "Machine:" in summary
     for name in ("batching", "scaling", "memory"):
         assert f"`python benchmarks/{name}.py --smoke --out {results}` (smoke)" in summary
+
+
+def test_convergence_table(tmp_path):
+    _run("convergence.py", tmp_path)
+    md, doc = _doc(tmp_path, "convergence")
+    assert "label agreement" in md and "Cost per point of the defaults" in md
+    grids = doc["figures"]["grids"]
+    assert [g["label"] for g in grids] == ["gear6dof, friction 0.05", "gear6dof, friction 0.1",
+                                           "sdof"]
+    for g in grids:
+        for side in ("new", "previous"):
+            c = g[side]
+            assert sum(map(sum, c["confusion"])) == c["points"]  # every point counted once
+            assert c["wrong"] == c["points"] - sum(c["confusion"][i][i] for i in range(5))

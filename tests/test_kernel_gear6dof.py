@@ -17,6 +17,7 @@ from functools import cache
 import naive
 import numpy as np
 import pytest
+from workers_settings import KERNEL_ONLY
 
 import workers
 
@@ -35,7 +36,7 @@ def _naive_section(transient: int, samples: int, **params) -> tuple[naive.Model,
 
 
 def _settings(steps: int, transient: int, samples: int = 32, **kw) -> workers.Integration:
-    return workers.Integration(steps_per_period=steps, transient_periods=transient,
+    return workers.Integration(**KERNEL_ONLY, steps_per_period=steps, transient_periods=transient,
                                sample_periods=samples, max_period=16, **kw)
 
 

@@ -14,6 +14,7 @@ from functools import cache
 import naive
 import numpy as np
 import pytest
+from workers_settings import KERNEL_ONLY
 
 import workers
 
@@ -22,7 +23,7 @@ KS = {"mesh_damping": 0.05, "load": 0.1, "stiffness_harmonics": (0.2,),
       "ste_harmonics": (0.2,), "x0": 0.5, "v0": 0.0}
 TRANSIENT = 300
 SAMPLES = 64
-SETTINGS = workers.Integration(steps_per_period=256, transient_periods=TRANSIENT,
+SETTINGS = workers.Integration(**KERNEL_ONLY, steps_per_period=256, transient_periods=TRANSIENT,
                                sample_periods=SAMPLES, max_period=16)
 
 
@@ -65,7 +66,8 @@ def test_backside_contact_period1_matches_solve_ivp():
     assert x.min() < -1.0  # really hits the back flank
     errors = []
     for steps in (256, 1024):
-        settings = workers.Integration(steps_per_period=steps, transient_periods=TRANSIENT,
+        settings = workers.Integration(
+            **KERNEL_ONLY, steps_per_period=steps, transient_periods=TRANSIENT,
                                        sample_periods=SAMPLES, max_period=16)
         r = workers.run_point("sdof", {**KS, "mesh_frequency": 0.6, **extra},
                               integration=settings)
@@ -124,7 +126,7 @@ def test_stable_periodic_lle_is_minus_damping(extra, period):
     assert abs(mu[0].imag) > 1e-3
     exact = math.log(np.max(np.abs(mu))) / (period * m.period)
     assert exact == pytest.approx(-zeta, rel=1e-5)
-    settings = workers.Integration(steps_per_period=256, transient_periods=TRANSIENT,
+    settings = workers.Integration(**KERNEL_ONLY, steps_per_period=256, transient_periods=TRANSIENT,
                                    sample_periods=1024, max_period=16)
     r = workers.run_point("sdof", {**KS, **extra}, integration=settings)
     assert r.period == period
@@ -143,7 +145,7 @@ def test_rk4_convergence_order():
     steps = np.array([12, 16, 24, 32, 48, 64, 96, 128])
     errors = []
     for n in steps:
-        settings = workers.Integration(steps_per_period=int(n), transient_periods=10,
+        settings = workers.Integration(**KERNEL_ONLY, steps_per_period=int(n), transient_periods=10,
                                        sample_periods=4, max_period=2, lle=False,
                                        spectrum_samples_per_period=4)
         r = workers.run_point("sdof", params, integration=settings)
@@ -161,7 +163,7 @@ def test_blowup_is_labelled_unbounded_and_neighbours_unaffected():
     m = naive.make_model("sdof", blow)
     strobe = naive.simulate(m, naive.initial_state(m, 10.0, 0.0), 30)["strobe"][:, 0]
     assert abs(strobe[-1]) > 1e6  # independent: it really diverges (x 1e7 in 30 periods)
-    settings = workers.Integration(steps_per_period=64, transient_periods=100,
+    settings = workers.Integration(**KERNEL_ONLY, steps_per_period=64, transient_periods=100,
                                    sample_periods=32, max_period=16)
     r = workers.run_point("sdof", blow, integration=settings)
     assert r.regime == "unbounded"

@@ -15,13 +15,14 @@ import math
 
 import naive
 import numpy as np
+from workers_settings import KERNEL_ONLY
 
 import workers
 from workers import _model
 
 
 def _settings(steps: int, transient: int, samples: int = 8) -> workers.Integration:
-    return workers.Integration(steps_per_period=steps, transient_periods=transient,
+    return workers.Integration(**KERNEL_ONLY, steps_per_period=steps, transient_periods=transient,
                                sample_periods=samples, max_period=samples // 2, lle=False)
 
 

@@ -107,7 +107,8 @@ def test_run_chunk_rejects_bad_input(kwargs, match):
     ("values", "match"),
     [
         ({"steps_per_period": "7"}, "steps_per_period=7 must be an integer >= 8"),
-        ({"steps_per_period": "130"}, "must divide steps_per_period=130"),
+        ({"steps_per_period": "130", "spectrum_samples_per_period": "64"},
+         "must divide steps_per_period=130"),
         ({"sample_periods": "10"}, "at least 2 \\* max_period"),
         ({"lle": "maybe"}, "lle='maybe' is not a valid bool"),
         ({"period_tolerance": "-1"}, "period_tolerance=-1.0 must be a finite positive"),

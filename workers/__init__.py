@@ -8,9 +8,11 @@ from ._errors import InputError
 from ._run import ChunkResult, PointResult, run_chunk, run_point, state_names, state_size
 from .analysis import (
     N_LINES,
+    REGIME_CODES,
     REGIME_NOT_COMPUTED,
     REGIMES,
     STATUS,
+    STATUS_CODES,
     STATUS_NOT_COMPUTED,
     classify,
     dominant_lines,
@@ -30,7 +32,14 @@ from .parameters import (
     parameter_names,
     resolve_parameters,
 )
-from .settings import SETTING_NAMES, Integration, Thresholds, split_settings
+from .settings import (
+    LEGACY_VALUES,
+    SETTING_NAMES,
+    Integration,
+    Thresholds,
+    canonical_settings,
+    split_settings,
+)
 
 __all__ = [
     "InputError",
@@ -47,6 +56,10 @@ __all__ = [
     "Integration",
     "Thresholds",
     "SETTING_NAMES",
+    "LEGACY_VALUES",
+    "canonical_settings",
+    "REGIME_CODES",
+    "STATUS_CODES",
     "split_settings",
     "REGIMES",
     "REGIME_NOT_COMPUTED",

@@ -307,12 +307,16 @@ def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction, 
                      n_sample, stride, with_lle, d0,
                      adaptive, settle, min_transient, max_period, settle_tol, bound,
                      initial, poincare, series, series_velocity, stats, lle_log,
-                     final, used, status):
+                     final, perturbed, used, status):
     """Integrate every point of a chunk; see :func:`workers._run.run_chunk` for the meaning.
 
     Points are processed in ``order``; point p starts from ``final[source[p]]`` when
     ``source[p] >= 0`` (continuation) and from ``y_start[p]`` otherwise. ``split_*[p]`` are the
-    arrays of :func:`workers._model.tabulate_splits` of point p.
+    arrays of :func:`workers._model.tabulate_splits` of point p. With the LLE, the perturbed
+    trajectory starts from ``perturbed[p]`` (rescaled to the distance ``d0``) where that row
+    is finite, else from the state offset by ``d0`` along the diagonal, and ``perturbed[p]``
+    is left holding its end state, so that a later call continuing the point continues the
+    separation already aligned with the most expanding direction.
     """
     n_points, n2, _ = tables.shape
     spp = n2 // 2
@@ -367,9 +371,17 @@ def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction, 
         n_sep = 0
         n_back = 0
         if with_lle:
-            norm = 1.0 / math.sqrt(dim)
+            dist = 0.0
             for d in range(dim):
-                yp[d] = y[d] + d0 * norm
+                dist += (perturbed[p, d] - y[d]) ** 2
+            dist = math.sqrt(dist)
+            if dist > 0.0 and math.isfinite(dist):
+                for d in range(dim):
+                    yp[d] = y[d] + (perturbed[p, d] - y[d]) * (d0 / dist)
+            else:
+                norm = 1.0 / math.sqrt(dim)
+                for d in range(dim):
+                    yp[d] = y[d] + d0 * norm
         k = 0
         while st == STATUS_OK and k < n_sample:
             for d in range(dim):
@@ -427,3 +439,5 @@ def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction, 
         status[p] = st
         for d in range(dim):
             final[p, d] = y[d]
+            if with_lle:
+                perturbed[p, d] = yp[d]

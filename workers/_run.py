@@ -8,23 +8,13 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from . import analysis
 from ._errors import InputError
-from ._kernel import N_STATS, _integrate_chunk
 from ._model import (
-    MAX_SPLITS,
-    MAX_SUBSTEPS,
-    MODEL_IDS,
-    N_COEF,
-    N_POINT_PARAMS,
     STATE_NAMES,
     STATE_SIZE,
-    _dte,
     initial_state,
-    point_parameters,
-    tabulate_splits,
 )
-from ._model import tabulate as _tabulate
+from ._windows import integrate_points
 from .analysis import REGIMES, STATUS
 from .parameters import (
     PARAMETERS,
@@ -208,77 +198,8 @@ def _integrate(model: str, groups: list[DimensionlessGroups], integration: Integ
                thresholds: Thresholds, order: np.ndarray, source: np.ndarray,
                y_start: np.ndarray, velocity: bool):
     """Run the kernel on flat points and analyse; returns a dict of flat arrays."""
-    n = len(groups)
-    dim = STATE_SIZE[model]
-    spp = integration.steps_per_period
-    ns = integration.sample_periods
-    spsp = integration.spectrum_samples_per_period
-    tables = np.empty((n, 2 * spp, N_COEF))
-    split_step = np.empty((n, MAX_SPLITS + 1), dtype=np.int64)
-    split_n_sub = np.empty((n, MAX_SPLITS), dtype=np.int64)
-    split_fraction = np.empty((n, MAX_SPLITS, MAX_SUBSTEPS))
-    split_rows = np.empty((n, MAX_SPLITS, MAX_SUBSTEPS, 3, N_COEF))
-    pparams = np.empty((n, N_POINT_PARAMS))
-    periods = np.empty(n)
-    for i, g in enumerate(groups):
-        tables[i] = _tabulate(g, spp)
-        split_step[i], split_n_sub[i], split_fraction[i], split_rows[i] = tabulate_splits(g, spp)
-        pparams[i] = point_parameters(g)
-        periods[i] = 2.0 * math.pi / g.mesh_frequency
-    initial = np.full((n, dim), np.nan)
-    poincare = np.full((n, ns, dim), np.nan)
-    series = np.full((n, ns * spsp), np.nan)
-    series_velocity = np.full((n, ns * spsp if velocity else 0), np.nan)
-    stats = np.full((n, N_STATS), np.nan)
-    lle_log = np.full((n, ns), np.nan)
-    final = np.full((n, dim), np.nan)
-    used = np.zeros(n, dtype=np.int32)
-    blow = np.zeros(n, dtype=np.int8)
-    _integrate_chunk(
-        MODEL_IDS[model], tables, split_step, split_n_sub, split_fraction, split_rows,
-        pparams, periods, y_start, order, source,
-        integration.transient_periods, ns, spp // spsp, integration.lle,
-        integration.lle_perturbation, integration.adaptive_transient,
-        integration.settle_periods, integration.min_transient_periods,
-        integration.max_period, thresholds.period_tolerance, thresholds.blowup_bound,
-        initial, poincare, series, series_velocity, stats, lle_log, final, used, blow)
-
-    period = analysis.find_period(poincare, integration.max_period, thresholds.period_tolerance)
-    loose = analysis.find_period(poincare, integration.max_period,
-                                 thresholds.loose_period_tolerance)
-    if integration.lle:
-        lle, lle_err = analysis.lyapunov_estimate(lle_log, periods)
-    else:
-        lle, lle_err = np.full(n, np.nan), np.full(n, np.nan)
-    regime, period, status = analysis.classify(period, loose, lle, lle_err, blow, thresholds)
-    n_steps = ns * spp
-    mean = stats[:, 0] / n_steps
-    var = np.maximum(stats[:, 1] / n_steps - mean**2, 0.0)
-    order_axis, amp = analysis.spectrum(np.nan_to_num(series), spsp)
-    line_order, line_amp = analysis.dominant_lines(order_axis, amp)
-    # X and X' at the Poincare samples (phase 0, table row 0) with the model's own formula,
-    # run as numpy: components first, and a table whose [0, column] is one value per point
-    states = np.moveaxis(poincare, -1, 0)
-    row0 = tables[:, :1, :].transpose(1, 2, 0)[..., None]
-    poincare_dte, poincare_vel = _dte.py_func(MODEL_IDS[model], states, row0, 0)
-    out = dict(
-        regime=regime, period=period, lle=lle, lle_error=lle_err,
-        dte_mean=mean, dte_rms=np.sqrt(var), dte_peak_to_peak=stats[:, 3] - stats[:, 2],
-        separation_fraction=stats[:, 4] / n_steps, backside_fraction=stats[:, 5] / n_steps,
-        transient_periods_used=used, status=status, poincare_dte=poincare_dte,
-        line_order=line_order, line_amplitude=line_amp, initial_state=initial,
-        final_state=final,
-    )
-    bad = blow != 0
-    if bad.any():  # a blown-up point has no meaningful statistics
-        for name in ("lle", "lle_error", "dte_mean", "dte_rms", "dte_peak_to_peak",
-                     "separation_fraction", "backside_fraction"):
-            out[name][bad] = np.nan
-        for name in ("line_order", "line_amplitude"):
-            out[name][bad] = np.nan
-    extras = dict(poincare_state=poincare, poincare_velocity=poincare_vel, series=series,
-                  series_velocity=series_velocity, spectrum=(order_axis, amp), periods=periods)
-    return out, extras
+    return integrate_points(model, groups, integration, thresholds, order, source, y_start,
+                            velocity)
 
 
 def _start_states(groups, initial_states):

@@ -14,6 +14,8 @@ __all__ = [
     "REGIME_NOT_COMPUTED",
     "STATUS",
     "STATUS_NOT_COMPUTED",
+    "REGIME_CODES",
+    "STATUS_CODES",
     "N_LINES",
     "find_period",
     "lyapunov_estimate",
@@ -31,7 +33,12 @@ STATUS = {
     3: "nonfinite",
     4: "bound_exceeded",
     5: "aperiodic_no_lle",
+    6: "unconverged",
+    7: "lle_marginal",
 }
+#: Code of each regime and status name.
+REGIME_CODES = {name: code for code, name in enumerate(REGIMES)}
+STATUS_CODES = {name: code for code, name in STATUS.items()}
 STATUS_NOT_COMPUTED = -1
 N_LINES = 5
 _PERIODIC, _SUBHARMONIC, _QUASIPERIODIC, _CHAOTIC, _UNBOUNDED = range(5)
@@ -155,6 +162,9 @@ def classify(period: np.ndarray, loose_period: np.ndarray, lle: np.ndarray,
        subharmonic, or a transient still settling): ``subharmonic`` with period 0 and status
        ``aperiodic_stable``. Without an LLE (``lle=False``) an aperiodic point is labelled
        ``quasiperiodic`` with status ``aperiodic_no_lle``.
+    5. An aperiodic label whose LLE lies within ``marginal_sigmas * lle_error`` of the decision
+       boundary ``+-lle_margin`` (the label would change with an exponent a couple of error bars
+       away) keeps its label with status ``lle_marginal`` instead of ``ok``.
 
     Returns
     -------
@@ -179,6 +189,11 @@ def classify(period: np.ndarray, loose_period: np.ndarray, lle: np.ndarray,
     regime[stable] = _SUBHARMONIC
     status[stable] = 2
     status[no_lle] = 5
+    if thresholds.marginal_sigmas > 0:
+        band = thresholds.marginal_sigmas * np.nan_to_num(lle_error, nan=0.0)
+        near = (aperiodic & np.isfinite(lle) & (status == 0)
+                & (np.abs(np.abs(lle) - margin) < band))
+        status[near] = 7
     blown = blowup_status != 0
     regime[blown] = _UNBOUNDED
     status[blown] = blowup_status[blown]

@@ -8,7 +8,8 @@ from typing import Any
 
 from ._errors import InputError
 
-__all__ = ["Integration", "Thresholds", "SETTING_NAMES", "split_settings"]
+__all__ = ["Integration", "Thresholds", "SETTING_NAMES", "LEGACY_VALUES", "canonical_settings",
+           "split_settings"]
 
 
 def _check_int(name: str, value: Any, lo: int) -> None:
@@ -41,7 +42,8 @@ class Integration:
         Largest subharmonic order n searched for in the Poincare section.
     spectrum_samples_per_period : int or None
         DTE samples per mesh period kept for the spectrum and the time history; divides
-        ``steps_per_period``. Default (None): ``min(64, steps_per_period)``.
+        ``steps_per_period``. Default (None): the largest divisor of ``steps_per_period`` that is
+        at most 64 (``min(64, steps_per_period)`` for the powers of two).
     lle : bool
         Compute the largest Lyapunov exponent (two-trajectory Benettin method).
     lle_perturbation : float
@@ -53,18 +55,38 @@ class Integration:
         Consecutive repeats the adaptive transient waits for (at least 2 n for period n).
     min_transient_periods : int
         The adaptive transient never stops before this many periods.
+    converge : bool
+        Integrate a point further, a window of ``sample_periods`` at a time, until its label has
+        converged (two consecutive windows agree; see :mod:`workers._windows`) or its
+        ``period_budget`` is spent (then status ``unconverged``). Off: one window after the
+        transient, as before this option existed.
+    period_budget : int or None
+        Most mesh periods one point is integrated in all (transient and every window) when
+        ``converge`` is on; at least ``transient_periods + sample_periods``. Default (None):
+        ``max(4000, transient_periods + 4 * sample_periods)``.
+    lle_sample_periods : int
+        With ``converge``, a chaotic label is final only once its LLE is pooled over at least
+        this many sampled periods (the exponent converges as well as the label).
+    chaos_min_periods : int
+        With ``converge``, a chaotic label is final only once the point has been integrated
+        this many mesh periods in all: chaos that is only transient (a chaotic saddle the
+        trajectory leaves for an orbit) mostly collapses before.
     """
 
-    steps_per_period: int = 256
+    steps_per_period: int = 96
     transient_periods: int = 500
     sample_periods: int = 256
     max_period: int = 32
     spectrum_samples_per_period: int | None = None
     lle: bool = True
     lle_perturbation: float = 1e-8
-    adaptive_transient: bool = False
+    adaptive_transient: bool = True
     settle_periods: int = 32
     min_transient_periods: int = 64
+    converge: bool = True
+    period_budget: int | None = None
+    lle_sample_periods: int = 1024
+    chaos_min_periods: int = 2000
 
     def __post_init__(self):
         _check_int("steps_per_period", self.steps_per_period, 8)
@@ -79,18 +101,29 @@ class Integration:
                 f"{2 * self.max_period}; raise sample_periods or lower max_period")
         if self.spectrum_samples_per_period is None:
             object.__setattr__(self, "spectrum_samples_per_period",
-                               min(64, self.steps_per_period))
+                               max(d for d in range(1, 65) if self.steps_per_period % d == 0))
         _check_int("spectrum_samples_per_period", self.spectrum_samples_per_period, 1)
         if self.steps_per_period % self.spectrum_samples_per_period:
             raise InputError(
                 f"spectrum_samples_per_period={self.spectrum_samples_per_period!r} must divide "
                 f"steps_per_period={self.steps_per_period!r}")
-        for name in ("lle", "adaptive_transient"):
+        for name in ("lle", "adaptive_transient", "converge"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(f"{name}={getattr(self, name)!r} must be true or false")
         _check_float("lle_perturbation", self.lle_perturbation)
         _check_int("settle_periods", self.settle_periods, 1)
         _check_int("min_transient_periods", self.min_transient_periods, 0)
+        if self.period_budget is None:
+            object.__setattr__(self, "period_budget",
+                               max(4000, self.transient_periods + 4 * self.sample_periods))
+        _check_int("period_budget", self.period_budget, 1)
+        _check_int("lle_sample_periods", self.lle_sample_periods, 1)
+        _check_int("chaos_min_periods", self.chaos_min_periods, 0)
+        if self.converge and self.period_budget < self.transient_periods + self.sample_periods:
+            raise InputError(
+                f"period_budget={self.period_budget!r} must be at least transient_periods + "
+                f"sample_periods = {self.transient_periods + self.sample_periods}; raise "
+                "period_budget or set converge = false")
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -114,6 +147,13 @@ class Thresholds:
         An aperiodic response is chaotic when LLE > max(lle_zero_tolerance, lle_sigmas * error).
     blowup_bound : float
         A state component beyond this (dimensionless, half-backlash units) is ``unbounded``.
+    marginal_sigmas : float
+        An aperiodic label whose LLE is within this many error bars of the classifier's
+        decision boundary gets status ``lle_marginal`` (0 turns the test off).
+    shrink_ratio : float
+        With ``converge``, a period-n label (n > 1) is still converging onto a lower period m
+        (a divisor of n) when the section's distance m periods apart over the last quarter of
+        the window is below ``shrink_ratio`` times that over the first quarter. In (0, 1].
     """
 
     period_tolerance: float = 1e-6
@@ -121,17 +161,51 @@ class Thresholds:
     lle_zero_tolerance: float = 0.005
     lle_sigmas: float = 3.0
     blowup_bound: float = 1e6
+    marginal_sigmas: float = 2.0
+    shrink_ratio: float = 0.9
 
     def __post_init__(self):
         for f in fields(self):
-            _check_float(f.name, getattr(self, f.name))
+            _check_float(f.name, getattr(self, f.name), positive=f.name != "marginal_sigmas")
         if self.loose_period_tolerance < self.period_tolerance:
             raise InputError(
                 f"loose_period_tolerance={self.loose_period_tolerance!r} must be >= "
                 f"period_tolerance={self.period_tolerance!r}")
+        if self.shrink_ratio > 1:
+            raise InputError(f"shrink_ratio={self.shrink_ratio!r} must be in (0, 1]")
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+#: Settings added after the first release, with the values that reproduce the behaviour from
+#: before they existed: a stored sweep that lacks them was computed with these values, and a
+#: spec at these values has the fingerprint it had then (one window, no ``lle_marginal``).
+LEGACY_VALUES = {
+    "integration": {"converge": False},
+    "thresholds": {"marginal_sigmas": 0.0},
+}
+#: Settings that only take effect with ``converge`` on.
+CONVERGE_ONLY = {
+    "integration": ("period_budget", "lle_sample_periods", "chaos_min_periods"),
+    "thresholds": ("shrink_ratio",),
+}
+
+
+def canonical_settings(integration: Integration, thresholds: Thresholds) -> dict[str, dict]:
+    """The settings that determine results, as plain dicts: the later settings are left out
+    where they are at their :data:`LEGACY_VALUES` (or only apply with ``converge`` and it is
+    off), so a sweep at the old behaviour keeps the content (and fingerprint) it had."""
+    out = {"integration": integration.as_dict(), "thresholds": thresholds.as_dict()}
+    for part, legacy in LEGACY_VALUES.items():
+        for name, value in legacy.items():
+            if out[part][name] == value:
+                del out[part][name]
+    if not integration.converge:
+        for part, names in CONVERGE_ONLY.items():
+            for name in names:
+                del out[part][name]
+    return out
 
 
 SETTING_NAMES = {
