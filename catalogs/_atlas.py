@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import warnings
@@ -66,13 +67,44 @@ def open_sweep(store, name: str) -> xr.Dataset:
     path = check_store(store)
     attrs = sweep_group_attrs(path, name)
     check_schema(path, name, attrs)
-    return _ordered(xr.open_zarr(path, group=name, consolidated=False))
+    return _user_view(xr.open_zarr(path, group=name, consolidated=False))
 
 
-def _ordered(ds: xr.Dataset) -> xr.Dataset:
-    """Data variables in schema order (zarr lists them in no particular order)."""
-    names = [v for v in (*S.VARIABLES, S.DONE_VARIABLE) if v in ds.data_vars]
-    return ds[names + [v for v in ds.data_vars if v not in names]]
+def _user_view(ds: xr.Dataset) -> xr.Dataset:
+    """The sweep as users see it (docs/schema.md, 'Reading'), from the stored group.
+
+    - the bookkeeping variable ``chunk_done`` is left out (completion is read from the store by
+      :func:`list_sweeps`, :func:`sweep_summary` and the pipeline), so that ``to_dataframe``
+      sees only the grid and result dims;
+    - data variables in schema order (zarr lists them in no particular order);
+    - the ``state`` dimension labelled by the component names, its integer position kept as
+      the coordinate ``state_index``;
+    - the attributes of the current schema on every variable and coordinate (so stores written
+      before a change of wording read like new ones), and the sweep attributes in a
+      netCDF-safe encoding (:func:`catalogs._schema.dataset_attrs`).
+    """
+    model = ds.attrs.get("model")
+    names = [v for v in S.VARIABLES if v in ds.data_vars]
+    ds = ds[names + [v for v in ds.data_vars if v not in names and v != S.DONE_VARIABLE]]
+    for v in names:
+        ds[v].attrs = S.variable_attrs(v, model)
+    for axis in S.axis_names(ds.attrs):
+        if axis in ds.coords and axis in workers.PARAMETERS:
+            spacing = ds[axis].attrs.get("spacing", "list")
+            ds[axis].attrs = S.axis_attrs(axis, spacing)
+    for dim in ("poincare", "line"):
+        if dim in ds.coords:
+            ds[dim].attrs = {"long_name": S.EXTRA_DIMS[dim][0], "units": "1"}
+    if "state" in ds.dims and model in workers.MODELS:
+        components = list(workers.state_names(model))
+        if len(components) == ds.sizes["state"]:
+            ds = ds.assign_coords(
+                state=("state", np.array(components, dtype=str),
+                       {"long_name": S.EXTRA_DIMS["state"][0]}),
+                state_index=("state", np.arange(len(components), dtype=np.int32),
+                             {"long_name": "state component position", "units": "1"}))
+    ds.attrs = S.dataset_attrs(ds.attrs)
+    return ds
 
 
 def open_atlas(store) -> xr.DataTree:
@@ -88,7 +120,7 @@ def open_atlas(store) -> xr.DataTree:
         if sweep_group_attrs(path, name).get("schema_version") != S.SCHEMA_VERSION:
             skipped.append(name)
             continue
-        nodes[f"/{name}"] = _ordered(xr.open_zarr(path, group=name, consolidated=False))
+        nodes[f"/{name}"] = _user_view(xr.open_zarr(path, group=name, consolidated=False))
     if skipped:
         warnings.warn(f"store {path!r}: sweeps {', '.join(skipped)} were written with another "
                       f"schema_version (this gearatlas reads {S.SCHEMA_VERSION}) and are left "
@@ -125,7 +157,7 @@ def list_sweeps(store) -> list[dict[str, Any]]:
         row = {
             "name": name,
             "model": attrs.get("model"),
-            "axes": tuple(attrs.get("axes", ())),
+            "axes": S.axis_names(attrs),
             "shape": _array_shape(path, name, "regime"),
             "chunks_done": None,
             "chunks_total": None,
@@ -154,21 +186,55 @@ def sweep_settings(ds: xr.Dataset) -> dict[str, Any]:
     """The model, fixed parameters, Integration, Thresholds and continuation of a sweep.
 
     Rebuilt from the stored attributes, e.g. to rerun one grid point with
-    :func:`workers.run_point` (set the two axis parameters to its coordinates).
+    :func:`workers.run_point` (set the two axis parameters to its coordinates). Works on the
+    Dataset of :func:`open_sweep`, of a plain ``xarray.open_zarr`` and of either re-opened
+    from netCDF (where booleans are 0/1 and a one-element list reads back as a number).
     """
     a = ds.attrs
-    params = {k[len("param_"):]: (tuple(v) if isinstance(v, list) else v)
-              for k, v in a.items() if k.startswith("param_")}
-    integ = {k[len("integration_"):]: v for k, v in a.items() if k.startswith("integration_")}
-    thr = {k[len("threshold_"):]: v for k, v in a.items() if k.startswith("threshold_")}
+    params = {}
+    for key, value in a.items():
+        if not key.startswith("param_"):
+            continue
+        name = key[len("param_"):]
+        info = workers.PARAMETERS.get(name)
+        if info is not None and info.kind == "floats":
+            params[name] = tuple(float(v) for v in np.atleast_1d(value))
+        else:
+            params[name] = _plain(value)
+    integ = _settings(workers.Integration, "integration_", a)
+    thr = _settings(workers.Thresholds, "threshold_", a)
     return {
         "model": a["model"],
-        "axes": tuple(a["axes"]),
+        "axes": S.axis_names(a),
         "params": params,
         "integration": workers.Integration(**integ),
         "thresholds": workers.Thresholds(**thr),
-        "continuation": bool(a.get("continuation", False)),
+        "continuation": bool(_plain(a.get("continuation", False))),
     }
+
+
+def _plain(value: Any) -> Any:
+    """A numpy scalar or 0-d array (as netCDF reads attributes) as the Python value."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    return value.item() if isinstance(value, np.generic) else value
+
+
+def _settings(cls, prefix: str, attrs: dict) -> dict[str, Any]:
+    """The fields of ``cls`` stored as ``prefix<name>``, with their Python types restored."""
+    types = {f.name: str(f.type) for f in dataclasses.fields(cls)}
+    out = {}
+    for key, value in attrs.items():
+        name = key[len(prefix):]
+        if not key.startswith(prefix) or name not in types:
+            continue
+        value = _plain(value)
+        if types[name] == "bool":
+            value = bool(value)
+        elif types[name].startswith("int") and isinstance(value, float) and value.is_integer():
+            value = int(value)
+        out[name] = value
+    return out
 
 
 # --------------------------------------------------------------------------- CF flag decoding
@@ -201,11 +267,12 @@ def _labels(da: xr.DataArray) -> xr.DataArray:
     values, meanings = _flags(da)
     codes = np.asarray(da.values)
     categories = [*meanings, S.NOT_COMPUTED_LABEL]
-    lut = np.array(categories, dtype=object)
+    lut = np.array(categories, dtype=str)
     index = np.full(codes.shape, len(meanings), dtype=np.intp)
     for i, v in enumerate(values):
         index[codes == v] = i
-    out = xr.DataArray(lut[index].astype(str), coords=da.coords, dims=da.dims, name=da.name,
+    names = np.take(lut, index.ravel()).reshape(codes.shape)  # a 0-d selection stays an array
+    out = xr.DataArray(names, coords=da.coords, dims=da.dims, name=da.name,
                        attrs={"categories": categories,
                               "long_name": da.attrs.get("long_name", da.name)})
     return out
@@ -272,7 +339,7 @@ def regime_boundaries(obj) -> xr.DataArray:
 
 def frequency_axis(ds: xr.Dataset) -> str:
     """The axis drawn horizontally: 'mesh_frequency' if swept, else the second axis."""
-    axes = tuple(ds.attrs.get("axes", ()))
+    axes = S.axis_names(ds.attrs)
     if len(axes) != 2:
         raise InputError("dataset has no 'axes' attribute of two names; open a sweep with "
                          "catalogs.open_sweep")
@@ -286,7 +353,7 @@ def select_line(ds: xr.Dataset, value: float, *, axis: str | None = None) -> xr.
     the frequency axis (a bifurcation diagram). Nearest is measured in log10 for a log-spaced
     axis, linearly otherwise; plain ``ds.sel({axis: value}, method="nearest")`` also works.
     """
-    axes = tuple(ds.attrs.get("axes", ()))
+    axes = S.axis_names(ds.attrs)
     if axis is None:
         fx = frequency_axis(ds)
         axis = next(a for a in axes if a != fx)
@@ -311,7 +378,7 @@ def sweep_summary(store, name: str) -> dict[str, Any]:
     path = check_store(store)
     done, total = _completion(path, name)
     axes = []
-    for a in ds.attrs["axes"]:
+    for a in S.axis_names(ds.attrs):
         c = ds[a]
         axes.append({"name": a, "size": int(c.size), "min": float(c.min()),
                      "max": float(c.max()), "spacing": c.attrs.get("spacing"),

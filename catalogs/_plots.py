@@ -72,19 +72,21 @@ def _regime_color(name: str, i: int) -> str:
 
 
 def _check_sweep(ds) -> None:
-    if not isinstance(ds, xr.Dataset) or "regime" not in ds or len(ds.attrs.get("axes", ())) != 2:
+    if not isinstance(ds, xr.Dataset) or "regime" not in ds or len(S.axis_names(ds.attrs)) != 2:
         raise InputError("expected a sweep Dataset (from catalogs.open_sweep) with a 'regime' "
                          f"variable and two 'axes'; got {type(ds).__name__}")
 
 
 def _axes_names(ds) -> tuple[str, str]:
     x = frequency_axis(ds)
-    y = next(a for a in ds.attrs["axes"] if a != x)
+    y = next(a for a in S.axis_names(ds.attrs) if a != x)
     return x, y
 
 
 def _label(coord: xr.DataArray) -> str:
     units = coord.attrs.get("units")
+    if units == "1" and coord.name in S.HALF_BACKLASH_SCALED:
+        units = "half-backlash"  # dimensionless, but the scale matters to the reader
     return f"{coord.name} [{units}]" if units else str(coord.name)
 
 
@@ -230,7 +232,7 @@ def plot_lle_map(ds: xr.Dataset, path=None) -> Figure:
     """
     _check_sweep(ds)
     path = _check_path(path)
-    if ds.attrs.get("integration_lle") is False:
+    if ds.attrs.get("integration_lle", True) in (False, 0):  # bool in zarr, 0/1 as read
         raise InputError(f"sweep {ds.attrs.get('sweep')!r} ran with lle=false, so it has no LLE "
                          "to map; rerun it with [sweep.integration] lle = true")
     lle = np.asarray(ds["lle"].values, dtype=float)
@@ -317,7 +319,7 @@ def plot_bifurcation(ds: xr.Dataset, at=None, path=None, *, axis: str | None = N
     _check_sweep(ds)
     path = _check_path(path)
     fx = frequency_axis(ds)
-    axes = tuple(ds.attrs["axes"])
+    axes = S.axis_names(ds.attrs)
     held = axis or next(a for a in axes if a != fx)
     if held not in axes:
         raise InputError(f"axis={held!r} is not a grid axis of this sweep; use one of "

@@ -49,12 +49,18 @@ _NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
 @dataclass(frozen=True)
 class VariableSpec:
-    """How one ChunkResult variable is stored."""
+    """How one ChunkResult variable is stored.
+
+    ``units`` is a CF (UDUNITS) unit string: "1" for a dimensionless quantity, absent (``None``)
+    for the CF flag variables, whose values are codes, not quantities. ``long_name`` is a short
+    name; ``description`` says how the quantity is defined (formula, scale, conventions).
+    """
 
     name: str
     dtype: str
-    units: str
+    units: str | None
     long_name: str
+    description: str
     extra_dim: str | None = None
 
     @property
@@ -62,52 +68,139 @@ class VariableSpec:
         return np.nan if np.dtype(self.dtype).kind == "f" else NOT_COMPUTED
 
 
+_X = "X = DTE / b, the dynamic transmission error divided by the half-backlash b"
 _V = VariableSpec
 VARIABLES: dict[str, VariableSpec] = {
     v.name: v
     for v in [
-        _V("regime", "int8", "1", "steady response regime"),
-        _V("period", "int16", "1",
-           "subharmonic order n of the Poincare section, mesh periods (0 = none found)"),
-        _V("lle", "float64", "1", "largest Lyapunov exponent per unit dimensionless time tau"),
-        _V("lle_error", "float64", "1", "standard error of the largest Lyapunov exponent"),
-        _V("dte_mean", "float64", "half-backlash", "mean dynamic transmission error"),
-        _V("dte_rms", "float64", "half-backlash",
-           "rms of the dynamic transmission error about its mean"),
-        _V("dte_peak_to_peak", "float64", "half-backlash",
-           "peak-to-peak dynamic transmission error"),
-        _V("separation_fraction", "float64", "1",
-           "fraction of the sampled time with the teeth separated (|DTE| < 1)"),
-        _V("backside_fraction", "float64", "1",
-           "fraction of the sampled time in back-side contact (DTE < -1)"),
-        _V("transient_periods_used", "int32", "1", "mesh periods of transient discarded"),
-        _V("status", "int8", "1", "classification status"),
-        _V("poincare_dte", "float64", "half-backlash",
-           "stroboscopic (once per mesh period) DTE samples after the transient", "poincare"),
-        _V("line_order", "float64", "1",
-           "dominant DTE spectral lines, multiples of the mesh frequency", "line"),
-        _V("line_amplitude", "float64", "half-backlash",
-           "amplitudes of the dominant DTE spectral lines (NaN-padded)", "line"),
-        _V("initial_state", "float64", "1",
-           "initial state of the integration (dimensionless)", "state"),
-        _V("final_state", "float64", "1", "final state of the integration (dimensionless)",
-           "state"),
+        _V("regime", "int8", None, "steady response regime",
+           "CF flag variable: the classifier's label of the steady response (flag_values, "
+           "flag_meanings); -1 = not computed yet"),
+        _V("period", "int16", "1", "subharmonic order",
+           "smallest n (mesh periods) after which the Poincare section repeats; 0 = none found "
+           "up to max_period; -1 = not computed yet"),
+        _V("lle", "float64", "1", "largest Lyapunov exponent",
+           "per unit dimensionless time tau = omega_n t; two-trajectory (Benettin) estimate "
+           "renormalised every mesh period over the sampled periods"),
+        _V("lle_error", "float64", "1", "largest Lyapunov exponent standard error",
+           "standard error of lle from equal blocks of the sampled periods, per unit "
+           "dimensionless time"),
+        _V("dte_mean", "float64", "1", "mean dynamic transmission error",
+           f"mean of X over the sampled periods; {_X}"),
+        _V("dte_rms", "float64", "1", "rms dynamic transmission error",
+           f"root mean square of X about its mean over the sampled periods; {_X}"),
+        _V("dte_peak_to_peak", "float64", "1", "peak-to-peak dynamic transmission error",
+           f"max X - min X over the sampled periods; {_X}"),
+        _V("separation_fraction", "float64", "1", "tooth separation fraction",
+           "fraction of the sampled time with the teeth separated, |X| < 1 (inside the "
+           "backlash)"),
+        _V("backside_fraction", "float64", "1", "back-side contact fraction",
+           "fraction of the sampled time in back-side contact, X < -1"),
+        _V("transient_periods_used", "int32", "1", "transient mesh periods",
+           "mesh periods integrated and discarded before sampling (fewer than "
+           "transient_periods when the adaptive transient stopped early); -1 = not computed yet"),
+        _V("status", "int8", None, "classification status",
+           "CF flag variable: how the classifier reached the regime (flag_values, "
+           "flag_meanings); -1 = not computed yet"),
+        _V("poincare_dte", "float64", "1", "Poincare section dynamic transmission error",
+           f"X sampled once per mesh period (stroboscopic section) after the transient; {_X}",
+           "poincare"),
+        _V("line_order", "float64", "1", "spectral line order",
+           "frequencies of the dominant lines of the X spectrum, in multiples of the mesh "
+           "frequency, largest line first; NaN where there are fewer lines", "line"),
+        _V("line_amplitude", "float64", "1", "spectral line amplitude",
+           f"amplitude of each line of line_order (NaN-padded); {_X}", "line"),
+        _V("initial_state", "float64", "1", "initial state",
+           "dimensionless state at the start of the integration, components along 'state' "
+           "(lengths in half-backlash units, velocities per unit tau)", "state"),
+        _V("final_state", "float64", "1", "final state",
+           "dimensionless state at the end of the integration, components along 'state' "
+           "(lengths in half-backlash units, velocities per unit tau)", "state"),
     ]
 }
 
-EXTRA_DIM_LONG_NAMES = {
-    "poincare": "Poincare sample index (mesh periods after the transient)",
-    "line": "rank of the spectral line (0 = largest)",
-    "state": "state component index",
+#: Variables in half-backlash units (X = DTE / b): dimensionless, units "1", scaled by b.
+HALF_BACKLASH_SCALED = frozenset(n for n, v in VARIABLES.items() if _X in v.description)
+
+#: The non-grid dimensions: name -> (long_name, what its coordinate holds).
+EXTRA_DIMS = {
+    "poincare": ("Poincare sample index",
+                 "int32 0 .. sample_periods - 1: mesh periods after the transient"),
+    "line": ("spectral line rank", "int32 0 .. N_LINES - 1: 0 = the largest line"),
+    "state": ("state component",
+              "the component names (strings, e.g. 'p', 'dp') as read by open_sweep, with the "
+              "integer position as the non-dimension coordinate 'state_index'; stored as int32 "
+              "0 .. n - 1 with the names in the attribute 'state_components'"),
+}
+EXTRA_DIM_LONG_NAMES = {d: v[0] for d, v in EXTRA_DIMS.items()}
+
+#: Short names of the parameters when they are grid axes (the coordinate's ``long_name``); the
+#: parameter's full description (symbol, definition) becomes its ``description``.
+AXIS_LONG_NAMES = {
+    "mesh_frequency": "mesh frequency",
+    "mesh_damping": "mesh damping ratio",
+    "load": "static mesh force",
+    "x0": "initial dynamic transmission error",
+    "v0": "initial dynamic transmission error velocity",
+    "module": "normal module",
+    "teeth_pinion": "pinion teeth",
+    "teeth_gear": "gear teeth",
+    "pressure_angle_deg": "pressure angle",
+    "face_width": "face width",
+    "density": "gear density",
+    "mesh_stiffness": "mean mesh stiffness",
+    "stiffness_ratio": "double to single contact stiffness ratio",
+    "half_backlash": "half-backlash",
+    "support_stiffness": "bearing support stiffness",
+    "support_damping": "bearing damping ratio",
+    "friction": "tooth friction coefficient",
+    "harmonics": "stiffness harmonics kept",
 }
 
-REGIME_FLAGS = {
-    "flag_values": list(range(len(workers.REGIMES))),
-    "flag_meanings": " ".join(workers.REGIMES),
-}
-STATUS_FLAGS = {
-    "flag_values": sorted(workers.STATUS),
-    "flag_meanings": " ".join(workers.STATUS[k] for k in sorted(workers.STATUS)),
+#: workers' unit names that are not UDUNITS strings -> the CF unit (the scale goes to the
+#: description). Stores written before this mapping existed hold the left-hand names.
+_CF_UNITS = {"dimensionless": "1", "half-backlash": "1", "": "1"}
+
+
+def cf_units(unit: str) -> str:
+    """The CF units string of a workers unit name ('dimensionless' and 'half-backlash' -> '1')."""
+    return _CF_UNITS.get(unit, unit)
+
+
+def axis_attrs(name: str, spacing: str) -> dict:
+    """The attributes of the coordinate of grid axis ``name`` (a public parameter)."""
+    info = workers.PARAMETERS[name]
+    description = info.description
+    if info.unit == "half-backlash":
+        description += " (in units of the half-backlash b)"
+    elif info.unit == "dimensionless":
+        description += " (dimensionless)"
+    return {"units": cf_units(info.unit),
+            "long_name": AXIS_LONG_NAMES.get(name, name.replace("_", " ")),
+            "description": description, "spacing": spacing}
+
+
+#: Attributes of a sweep group (what ``open_sweep(...).attrs`` holds): name -> meaning.
+#: ``<name>`` stands for every parameter / setting name. The netCDF-safe encoding that
+#: :func:`dataset_attrs` applies on reading is described in docs/schema.md.
+SWEEP_ATTRIBUTES = {
+    "title": "gearatlas regime atlas sweep 'NAME'",
+    "Conventions": "CF-1.10",
+    "schema_version": f"layout version of the sweep group ({SCHEMA_VERSION})",
+    "sweep": "the sweep name (= the group name)",
+    "model": "the model: " + " or ".join(workers.MODELS),
+    "axes": "the two axis parameter names in dimension order, space-separated",
+    "chunk_shape": "points per pipeline chunk along each axis (two integers)",
+    "continuation": "1 if each point started from its predecessor's final state along "
+                    "mesh_frequency, 0 if from the model's x0, v0",
+    "param_<name>": "every fixed (not swept) model parameter value, resolved (defaults "
+                    "included); list parameters as numeric arrays",
+    "integration_<name>": "every workers.Integration field (booleans as 0/1)",
+    "threshold_<name>": "every workers.Thresholds field",
+    "spec_text": "the TOML text of the spec that made the sweep",
+    "spec_fingerprint": "SHA-256 of the spec's canonical content (resume / overwrite check)",
+    "gearatlas_version": "version of the gearatlas that created the sweep",
+    "created": "creation time, UTC, ISO 8601",
 }
 
 
@@ -125,22 +218,66 @@ def state_components(model: str) -> str:
     return " ".join(workers.state_names(model))
 
 
+REGIME_FLAGS = {
+    "flag_values": list(range(len(workers.REGIMES))),
+    "flag_meanings": " ".join(workers.REGIMES),
+}
+STATUS_FLAGS = {
+    "flag_values": sorted(workers.STATUS),
+    "flag_meanings": " ".join(workers.STATUS[k] for k in sorted(workers.STATUS)),
+}
+_FLAG_COMMENT = ("-1 marks a point not computed yet; it is the zarr fill_value but not a "
+                 "_FillValue, so decoded values stay integer codes")
+
+
 def variable_attrs(name: str, model: str) -> dict:
-    """The attributes stored with variable ``name``."""
+    """The attributes of variable ``name`` (as stored, and as :func:`catalogs.open_sweep` shows
+    them). CF flag values have the variable's own dtype, as CF asks."""
     spec = VARIABLES[name]
-    attrs = {"long_name": spec.long_name}
-    if name in ("regime", "status"):
-        attrs.update(REGIME_FLAGS if name == "regime" else STATUS_FLAGS)
-        attrs["not_computed_value"] = NOT_COMPUTED
-        attrs["comment"] = ("-1 marks a point not computed yet; it is the zarr fill_value but "
-                            "not a _FillValue, so decoded values stay integer codes")
-    else:
+    attrs = {"long_name": spec.long_name, "description": spec.description}
+    if spec.units is not None:
         attrs["units"] = spec.units
-        if spec.dtype.startswith("int"):
-            attrs["not_computed_value"] = NOT_COMPUTED
+    if name in ("regime", "status"):
+        flags = REGIME_FLAGS if name == "regime" else STATUS_FLAGS
+        attrs["flag_values"] = np.array(flags["flag_values"], dtype=spec.dtype)
+        attrs["flag_meanings"] = flags["flag_meanings"]
+        attrs["comment"] = _FLAG_COMMENT
+    if spec.dtype.startswith("int"):
+        attrs["not_computed_value"] = NOT_COMPUTED
     if spec.extra_dim == "state":
         attrs["state_components"] = state_components(model)
     return attrs
+
+
+def axis_names(attrs: dict) -> tuple[str, ...]:
+    """The axis names from a sweep's ``axes`` attribute: the stored list or the read string."""
+    axes = attrs.get("axes", ())
+    return tuple(axes.split()) if isinstance(axes, str) else tuple(axes)
+
+
+def _netcdf_value(value):
+    """One attribute value in a form netCDF (classic or 4) stores: numbers, strings, numeric
+    arrays. Booleans become 0/1, lists of strings one space-separated string, ``None``
+    nothing (the key is dropped)."""
+    if isinstance(value, (bool, np.bool_)):
+        return int(value)
+    if isinstance(value, (list, tuple)):
+        if value and all(isinstance(v, str) for v in value):
+            return " ".join(value)
+        if all(isinstance(v, (bool, np.bool_)) for v in value) and value:
+            return [int(v) for v in value]
+        return list(value)
+    return value
+
+
+def dataset_attrs(stored: dict) -> dict:
+    """The attributes :func:`catalogs.open_sweep` shows for a sweep with ``stored`` attributes.
+
+    Encoded so that ``Dataset.to_netcdf()`` takes them (see docs/schema.md): booleans as 0/1,
+    the ``axes`` list as one space-separated string, ``None`` values left out; numbers, strings
+    and numeric lists as stored.
+    """
+    return {k: _netcdf_value(v) for k, v in stored.items() if v is not None}
 
 
 def check_name(name: str) -> str:

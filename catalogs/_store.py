@@ -336,9 +336,7 @@ def _template(name, axes, spacing, chunks, model, params, integration, threshold
     extra = S.extra_dim_sizes(model, integration)
     coords = {}
     for d, v in axes.items():
-        info = workers.PARAMETERS[d]
-        coords[d] = xr.Variable((d,), v, {"units": info.unit, "long_name": info.description,
-                                          "spacing": spacing[d]})
+        coords[d] = xr.Variable((d,), v, S.axis_attrs(d, spacing[d]))
     for d, n in extra.items():
         attrs = {"long_name": S.EXTRA_DIM_LONG_NAMES[d]}
         if d == "state":

@@ -123,25 +123,31 @@ def test_coordinates_flags_and_attributes(sweep):
     assert ds["regime"].dims == ("load", "mesh_frequency")
     np.testing.assert_array_equal(ds["load"].values, AXES["load"])
     np.testing.assert_array_equal(ds["mesh_frequency"].values, AXES["mesh_frequency"])
-    assert ds["load"].attrs["units"] == "dimensionless"
+    assert ds["load"].attrs["units"] == "1"  # CF: dimensionless
+    assert ds["load"].attrs["long_name"] == "static mesh force"
+    assert "F_T / (k_m b)" in ds["load"].attrs["description"]
     assert ds["load"].attrs["spacing"] == "log"
     assert ds["mesh_frequency"].attrs["spacing"] == "linear"
-    assert "mesh frequency" in ds["mesh_frequency"].attrs["long_name"]
+    assert ds["mesh_frequency"].attrs["long_name"] == "mesh frequency"
     assert ds.sizes["poincare"] == 32 and ds.sizes["line"] == 5 and ds.sizes["state"] == 2
     assert ds["regime"].dtype == np.int8 and ds["status"].dtype == np.int8
     assert ds["regime"].attrs["flag_meanings"] == REGIME_NAMES
     assert list(ds["regime"].attrs["flag_values"]) == [0, 1, 2, 3, 4]
+    assert ds["regime"].attrs["flag_values"].dtype == np.int8  # CF: the variable's type
+    assert "units" not in ds["regime"].attrs and "units" not in ds["status"].attrs
     assert ds["status"].attrs["flag_meanings"].split()[:5] == [
         "ok", "unsettled", "aperiodic_stable", "nonfinite", "bound_exceeded"]
     assert "_FillValue" not in ds["regime"].attrs and "_FillValue" not in ds["regime"].encoding
-    assert ds["dte_rms"].attrs["units"] == "half-backlash"
+    assert ds["dte_rms"].attrs["units"] == "1"
+    assert "half-backlash" in ds["dte_rms"].attrs["description"]
     a = ds.attrs
     assert a["schema_version"] == 1 and a["model"] == "sdof"
-    assert a["param_mesh_damping"] == 0.03 and a["param_stiffness_harmonics"] == [0.2]
+    assert a["param_mesh_damping"] == 0.03 and list(a["param_stiffness_harmonics"]) == [0.2]
+    assert a["axes"] == "load mesh_frequency"  # netCDF-safe: one string
     assert "param_load" not in a and "param_mesh_frequency" not in a  # they are the axes
     assert a["integration_steps_per_period"] == 64 and a["integration_sample_periods"] == 32
     assert a["threshold_period_tolerance"] == 1e-6
-    assert a["continuation"] is True
+    assert a["continuation"] == 1 and a["integration_lle"] == 1  # netCDF-safe: 0/1
     assert a["spec_text"] == "[sweep]\nname = 'rt'\n" and a["spec_fingerprint"] == "fp-1"
     assert a["gearatlas_version"] == importlib.metadata.version("gearatlas")
     created = datetime.fromisoformat(a["created"])

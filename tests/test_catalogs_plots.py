@@ -65,8 +65,8 @@ def test_regime_map(sweep, tmp_path):
     fig = catalogs.plot_regime_map(ds, out)
     _check_png(out)
     ax = fig.axes[0]
-    assert ax.get_xlabel() == "mesh_frequency [dimensionless]"
-    assert ax.get_ylabel() == "load [dimensionless]"
+    assert ax.get_xlabel() == "mesh_frequency [1]"
+    assert ax.get_ylabel() == "load [1]"
     assert ax.get_yscale() == "log" and ax.get_xscale() == "linear"
     assert _legend_texts(ax) == [*REGIMES, "not computed"]
     assert "8 of 48 points not computed" in ax.get_title()  # chunk (1, 1): 1 x 8 points
@@ -89,7 +89,7 @@ def test_lle_map(sweep, tmp_path):
     fig = catalogs.plot_lle_map(ds, out)
     _check_png(out)
     ax, cax = fig.axes
-    assert ax.get_xlabel() == "mesh_frequency [dimensionless]"
+    assert ax.get_xlabel() == "mesh_frequency [1]"
     assert cax.get_ylabel().startswith("lle [1]")
     assert "not computed" in _legend_texts(ax)
     lle = ds["lle"].values
@@ -124,7 +124,7 @@ def test_separation_map(sweep, tmp_path):
     ax, cax = fig.axes
     assert cax.get_ylabel() == "separation_fraction [1]"
     assert ax.collections[-1].norm.vmin == 0.0 and ax.collections[-1].norm.vmax == 1.0
-    assert ax.get_ylabel() == "load [dimensionless]"
+    assert ax.get_ylabel() == "load [1]"
 
 
 def test_bifurcation_stacked(sweep, tmp_path):
@@ -134,9 +134,9 @@ def test_bifurcation_stacked(sweep, tmp_path):
     _check_png(out)
     panels = fig.axes
     assert len(panels) == 2
-    assert panels[0].get_title() == "load = 0.02 dimensionless"
-    assert panels[1].get_title() == "load = 0.3 dimensionless"
-    assert panels[-1].get_xlabel() == "mesh_frequency [dimensionless]"
+    assert panels[0].get_title() == "load = 0.02 1"
+    assert panels[1].get_title() == "load = 0.3 1"
+    assert panels[-1].get_xlabel() == "mesh_frequency [1]"
     assert all(p.get_ylabel() == "poincare_dte [half-backlash]" for p in panels)
     rows = regime[[0, 2]]
     present = [r for k, r in enumerate(REGIMES) if (rows == k).any() and r != "unbounded"]
@@ -154,7 +154,7 @@ def test_bifurcation_default_rows_and_bad_axis(sweep):
     _, ds, _ = sweep
     fig = catalogs.plot_bifurcation(ds)
     assert [p.get_title() for p in fig.axes] == [
-        "load = 0.02 dimensionless", "load = 0.05 dimensionless", "load = 0.3 dimensionless"]
+        "load = 0.02 1", "load = 0.05 1", "load = 0.3 1"]
     with pytest.raises(InputError, match="axis='support_stiffness' is not a grid axis"):
         catalogs.plot_bifurcation(ds, axis="support_stiffness")
     with pytest.raises(InputError, match=r"at=\[\] is empty"):
@@ -224,7 +224,7 @@ def test_cli_inspect(sweep, capsys):
         assert any(line.split()[:2] == [name, str(n)] for line in out.splitlines()), name
     assert any(line.split()[:2] == ["not_computed", "8"] for line in out.splitlines())
     assert "  steps_per_period = 64" in out and "  mesh_damping = 0.03" in out
-    assert "load            3     0.02  0.3  log      dimensionless" in out
+    assert "load            3     0.02  0.3  log      1" in out
 
 
 def test_cli_plot_defaults_and_at(sweep, tmp_path, monkeypatch, capsys):
