@@ -7,7 +7,7 @@ exponent over the sampled window, measured side by side in one run.
 - kernel: :func:`workers.run_chunk` on a chunk of 64 default points (``mesh_frequency`` spread
   over [0.3, 2.5]), numba warm (one tiny chunk first), best of ``--repeats``; the time includes
   the whole analysis (period, spectrum, classification).
-- scipy: a straightforward implementation of the same equations (MODEL.md, the coefficients of
+- scipy: a straightforward implementation of the same equations (docs/model.md, the coefficients of
   ``tests/naive.py``): one ``solve_ivp`` call per mesh period (DOP853, rtol 1e-8, atol 1e-10),
   the phase taken from the time inside the right-hand side, the LLE from the tangent equation
   renormalised every period. Timed on 2 points (a periodic and a chaotic one), since it is slow.

@@ -1,5 +1,7 @@
 """The zarr layout of a gearatlas store: the one definition, used by every reader and writer.
 
+docs/schema.md is generated from this module (``python docs/generate.py``).
+
 A store is a zarr (v3) directory whose root group carries ``gearatlas_store`` and
 ``schema_version`` attributes. Each sweep is the child group named after the sweep, so
 ``xarray.open_zarr(store, group=NAME)`` opens it. A sweep group holds:
@@ -8,7 +10,8 @@ A store is a zarr (v3) directory whose root group carries ``gearatlas_store`` an
   ``long_name``, ``spacing`` = 'linear' | 'log' | 'list'), first axis = first dimension;
 - every :class:`workers.ChunkResult` variable on the grid dims, plus one extra dim for the
   array-valued ones (``poincare`` of size sample_periods, ``line`` of size ``N_LINES``,
-  ``state`` of size ``state_size(model)``), each with ``units`` and ``long_name``; zarr chunk =
+  ``state`` of size ``state_size(model)``), each with CF ``units`` (none on the two flag
+  variables), a short ``long_name`` and a ``description``; zarr chunk =
   the spec's chunk shape along the grid dims and the full extent along the extra dim, so each
   pipeline chunk is exactly one zarr chunk;
 - ``chunk_done`` (int8, dims ``chunk_row, chunk_col``, zarr chunk (1, 1)): 1 once a pipeline

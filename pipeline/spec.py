@@ -53,7 +53,8 @@ from workers import (
     split_settings,
 )
 
-__all__ = ["Axis", "SweepSpec", "load_spec", "parse_spec", "DEFAULT_CHUNK", "INITIAL_POLICIES"]
+__all__ = ["Axis", "SweepSpec", "load_spec", "parse_spec", "DEFAULT_CHUNK", "INITIAL_POLICIES",
+           "SWEEP_KEYS", "AXIS_KEYS"]
 
 #: Default points per chunk along an axis (the whole axis when it is shorter).
 DEFAULT_CHUNK = 16
@@ -64,7 +65,39 @@ CONTINUATION_AXIS = "mesh_frequency"
 SPACINGS = ("linear", "log")
 
 _NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}\Z")
-_SWEEP_KEYS = ("name", "model", "store", "initial", "axes", "params", "integration", "chunks")
+#: The keys of the ``[sweep]`` table: key -> (default, rule and meaning); docs/spec.md is
+#: generated from this (``python docs/generate.py``).
+SWEEP_KEYS: dict[str, tuple[str, str]] = {
+    "name": ("required", "sweep name, the group in the store: a letter, then letters, digits, "
+             "'_' or '-', at most 64 characters"),
+    "model": ('"gear6dof"', "the model: 'gear6dof' or 'sdof'"),
+    "store": ('"atlas.zarr"', "the zarr store directory, relative to the working directory; "
+              "`gearatlas submit --store` overrides it"),
+    "initial": ('"fixed"', "'fixed': every point starts from the model's x0, v0; "
+                "'continuation': along mesh_frequency each point starts from its predecessor's "
+                "final state (mesh_frequency must be an axis)"),
+    "axes": ("required", "table [sweep.axes]: exactly two numeric parameters of the model; the "
+             "first is the first dimension"),
+    "params": ("{}", "table [sweep.params]: fixed overrides of the model's default parameters; "
+               "a parameter may not be both fixed and swept"),
+    "integration": ("{}", "table [sweep.integration]: any field of workers.Integration or "
+                    "workers.Thresholds"),
+    "chunks": ("16 points per axis", "table [sweep.chunks]: points per chunk along each axis, "
+               "1 .. the axis length; default min(axis length, 16), and the whole axis along "
+               "mesh_frequency with initial = 'continuation' (which requires it)"),
+}
+#: The keys of one axis table of ``[sweep.axes]``: key -> (default, rule and meaning).
+AXIS_KEYS: dict[str, tuple[str, str]] = {
+    "start": ("required with stop, num", "first value, a finite number"),
+    "stop": ("required with start, num", "last value (included), a finite number"),
+    "num": ("required with start, stop", "number of values, an integer >= 1 (start != stop if "
+            "num > 1)"),
+    "spacing": ('"linear"', "'linear' (numpy.linspace) or 'log' (numpy.geomspace, positive "
+                "bounds); with values = [...] only a label, default 'list'"),
+    "values": ("instead of start/stop/num", "an explicit list of finite, strictly increasing "
+               "or decreasing values (a plain list `name = [...]` works too)"),
+}
+_SWEEP_KEYS = tuple(SWEEP_KEYS)
 _RANGE_KEYS = ("start", "stop", "num", "spacing")
 _SPEC_FORMAT = 1  # bump when the canonical content below changes meaning
 # Validate every grid combination (e.g. a contact ratio set by two swept geometry parameters)

@@ -1,6 +1,6 @@
 """Slow, straightforward reference implementations of the gearatlas model.
 
-Written from ``MODEL.md`` alone (not from ``workers/``), so that the tests compare the compiled
+Written from ``docs/model.md`` alone (not from ``workers/``), so that the tests compare the compiled
 kernel with an independent derivation: the geometry and the physical-to-dimensionless
 conversion, the ``sdof`` (Kahraman-Singh) oscillator, the 5-DOF ``gear6dof`` equations with the
 three stiffness forms, pair load sharing, pitch-point-switching friction with moving arms,
@@ -54,9 +54,9 @@ __all__ = [
     "d_fourier",
 ]
 
-#: MODEL.md's illustrative default parameter sets (SI units unless stated): the sdof model's,
+#: docs/model.md's illustrative default parameter sets (SI units unless stated): the sdof model's,
 #: which gear6dof shares, and gear6dof's on top of them. ``mesh_frequency``,
-#: ``harmonics``, ``stiffness_harmonics``, ``x0`` and ``v0`` are not fixed by MODEL.md: tests
+#: ``harmonics``, ``stiffness_harmonics``, ``x0`` and ``v0`` are not fixed by docs/model.md: tests
 #: always pass them explicitly when they matter.
 SDOF_DEFAULTS: dict = {
     "mesh_frequency": 1.0,
@@ -89,9 +89,9 @@ GEAR6DOF_DEFAULTS: dict = {
 
 @dataclass(frozen=True)
 class Geometry:
-    """Gear geometry, inertias and the derived stiffnesses of MODEL.md (SI units).
+    """Gear geometry, inertias and the derived stiffnesses of docs/model.md (SI units).
 
-    Attributes are named as in MODEL.md: pitch, base and addendum radii, base pitch ``p_b``,
+    Attributes are named as in docs/model.md: pitch, base and addendum radii, base pitch ``p_b``,
     the length ``n1n2`` of the line of action between the tangency points, ``l_n1a`` (start of
     active contact from N1), contact ratio ``eps``, pitch point roll position ``xi_p`` (base
     pitches from A), masses, polar inertias, the equivalent mass ``m_e``, single/double-contact
@@ -120,7 +120,7 @@ class Geometry:
 
 
 def geometry(params: dict) -> Geometry:
-    """Geometry and physical derived quantities of a ``gear6dof`` parameter set (MODEL.md)."""
+    """Geometry and physical derived quantities of a ``gear6dof`` parameter set (docs/model.md)."""
     p = {**GEAR6DOF_DEFAULTS, **params}
     m_n = float(p["module"])
     z1 = float(p["teeth_pinion"])
@@ -150,7 +150,7 @@ def geometry(params: dict) -> Geometry:
 
 
 def d_fourier(s: np.ndarray | float, d: float, harmonics: int) -> np.ndarray:
-    """MODEL.md's ``D(s)``: H-harmonic Fourier series of the indicator of ``s < d`` on [0, 1)."""
+    """docs/model.md's ``D(s)``: the H-term Fourier series of the indicator ``s < d`` on [0, 1)."""
     s = np.asarray(s, dtype=float)
     out = np.full(s.shape, d)
     for j in range(1, harmonics + 1):
@@ -162,7 +162,7 @@ def d_fourier(s: np.ndarray | float, d: float, harmonics: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Model:
-    """Dimensionless model, as integrated (MODEL.md "Dimensionless form").
+    """Dimensionless model, as integrated (docs/model.md "Dimensionless form").
 
     For ``kind == "sdof"`` only ``omega, zeta_h, load, kappa_h, ste`` are used. ``form`` is the
     stiffness form of ``gear6dof``. Friction arms enter through the linear law
@@ -305,7 +305,7 @@ def make_model(model: str, params: dict | None = None, *,
 
     ``fourier_friction`` ('expanded' or 'exact'): in the ``fourier`` form, also truncate the
     friction factor and moment factor to H harmonics (the period expansion of every periodic
-    coefficient, which MODEL.md allows), or keep them exact (piecewise).
+    coefficient, which docs/model.md allows), or keep them exact (piecewise).
     """
     params = dict(params or {})
     if model == "sdof":

@@ -1,6 +1,6 @@
 """The compiled ``gear6dof`` kernel against independent truth (tests/naive.py, analytic limits).
 
-The reference integrates MODEL.md's 5-DOF dimensionless equations with scipy ``solve_ivp``
+The reference integrates docs/model.md's 5-DOF dimensionless equations with scipy ``solve_ivp``
 (DOP853, rtol 1e-10, atol 1e-12) piece by piece between the coefficient switches (contact-ratio
 change, pitch point) with the backlash boundaries located as events.
 

@@ -1,7 +1,7 @@
 """Physical-to-dimensionless conversion, parameter validation and the ``gearatlas point`` CLI.
 
 The geometry and the dimensionless groups are checked against tests/naive.py (written from
-MODEL.md) and against the values MODEL.md states for its default set.
+docs/model.md) and against the values docs/model.md states for its default set.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def test_dimensionless_groups_match_naive(overrides):
 
 
 def test_default_geometry_is_model_md():
-    """MODEL.md: eps ~ 1.68, xi_P ~ 0.86, omega_n ~ 2.96e4 rad/s for the default set."""
+    """docs/model.md: eps ~ 1.68, xi_P ~ 0.86, omega_n ~ 2.96e4 rad/s for the default set."""
     groups = workers.dimensionless_groups("gear6dof", workers.resolve_parameters("gear6dof", {}))
     assert groups.contact_ratio == pytest.approx(1.68, abs=0.005)
     assert groups.pitch_point == pytest.approx(0.86, abs=0.005)
@@ -52,7 +52,7 @@ def test_default_geometry_is_model_md():
 
 
 def test_naive_fourier_series_is_the_rectangular_wave():
-    """MODEL.md's D(s) is the Fourier series of the indicator of s < d (checked numerically)."""
+    """docs/model.md's D(s) is the Fourier series of the indicator of s < d (numerically)."""
     d = 0.68
     s = np.linspace(0.0, 1.0, 20001)[:-1]
     wave = (s < d).astype(float)

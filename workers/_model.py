@@ -1,4 +1,4 @@
-"""The model equations of ``../shared/MODEL.md``: the one place they are written.
+"""The model equations of ``docs/model.md``: the one place they are written.
 
 Two parts:
 
@@ -286,7 +286,7 @@ def _dte(model_id, y, table, row):
 
 @njit(**INLINE_FLAGS)
 def _gear_rhs(y, table, row, pp):
-    """gear6dof right-hand side (MODEL.md, 'Dimensionless form') as a tuple.
+    """gear6dof right-hand side (docs/model.md, 'Dimensionless form') as a tuple.
 
     ``y`` = (u1, v1, u2, v2, p) and their tau-derivatives; ``pp`` = (2 zeta_b1 wb1, wb1^2,
     2 zeta_b2 wb2, wb2^2, m_e/m1, m_e/m2, 2 zeta_h, FT); the periodic coefficients are row ``row``

@@ -1,7 +1,7 @@
 """Public model parameters, their validation, and the physical-to-dimensionless conversion.
 
 This module is the only place where parameter names, defaults, units and rules live, and the only
-place where physical inputs become the dimensionless groups of ``../shared/MODEL.md``.
+place where physical inputs become the dimensionless groups of ``docs/model.md``.
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ def parameter_names(model: str) -> tuple[str, ...]:
 
 
 def default_parameters(model: str) -> dict[str, Any]:
-    """The default parameter set of ``model`` (MODEL.md's illustrative set)."""
+    """The default parameter set of ``model`` (docs/model.md's illustrative set)."""
     return {n: PARAMETERS[n].default for n in parameter_names(model)}
 
 
@@ -212,7 +212,7 @@ def resolve_parameters(model: str, overrides: dict[str, Any] | None = None) -> d
 
 @dataclass(frozen=True)
 class GearGeometry:
-    """Derived spur-gear geometry (SI units) of MODEL.md, 'Coordinates and geometry'."""
+    """Derived spur-gear geometry (SI units) of docs/model.md, 'Geometry'."""
 
     pitch_radius_1: float
     pitch_radius_2: float
@@ -256,7 +256,7 @@ def gear_geometry(params: dict[str, Any]) -> GearGeometry:
 
 @dataclass(frozen=True)
 class DimensionlessGroups:
-    """The dimensionless groups that the integrator solves with (MODEL.md, 'Dimensionless form').
+    """The dimensionless groups the integrator solves with (docs/model.md, 'Dimensionless form').
 
     For 'sdof' only ``mesh_frequency``, ``mesh_damping``, ``load``, the harmonics and the
     initial state are meaningful; the bearing groups are zero (rigid).
@@ -302,7 +302,7 @@ class DimensionlessGroups:
 
 
 def dimensionless_groups(model: str, params: dict[str, Any]) -> DimensionlessGroups:
-    """Convert a resolved parameter set into the dimensionless groups of MODEL.md.
+    """Convert a resolved parameter set into the dimensionless groups of docs/model.md.
 
     Parameters
     ----------
