@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import sys
 import threading
 
 from workers import REGIMES, InputError
+
+from .run import default_workers
 
 __all__ = ["register"]
 
@@ -16,7 +17,8 @@ __all__ = ["register"]
 def _add_run_options(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, metavar="N",
-                       help="worker processes of the embedded local cluster (default 2)")
+                       help="worker processes of the embedded local cluster (default: one per "
+                       f"core, here {default_workers()})")
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="use an existing dask scheduler, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--store", metavar="PATH",
@@ -132,8 +134,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("cluster", help="run a local dask cluster for other terminals",
                               description="Start a dask scheduler and worker processes (one "
                               "thread each), print the scheduler address and run until Ctrl-C.")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
-                   help="worker processes (default: one per core)")
+    p.add_argument("--workers", type=int, default=default_workers(), metavar="N",
+                   help=f"worker processes (default: one per core, here {default_workers()})")
     p.add_argument("--host", default="127.0.0.1",
                    help="interface to listen on (default 127.0.0.1: this machine only)")
     p.add_argument("--port", type=int, default=8786, help="scheduler port (default 8786; 0: any)")

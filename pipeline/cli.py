@@ -7,7 +7,10 @@ stderr and exits with status 2.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import importlib.metadata
 import json
+import os
 import sys
 
 from catalogs import _commands as catalogs_commands
@@ -46,11 +49,54 @@ def _cmd_point(args: argparse.Namespace) -> int:
     return 0
 
 
+def _version() -> str:
+    try:
+        return importlib.metadata.version("gearatlas")
+    except importlib.metadata.PackageNotFoundError:  # run from a source tree, not installed
+        return "unknown (not installed)"
+
+
+def _shown(value) -> str:
+    if isinstance(value, tuple):
+        return ",".join(_shown(v) for v in value) or '""'
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
+
+
+def point_help_epilog() -> str:
+    """The parameters and settings that ``point --set`` takes, with units and defaults."""
+    from workers import MODELS, PARAMETERS, Integration, Thresholds
+
+    lines = ["model parameters (--set NAME=VALUE; lists comma-separated), default and unit:"]
+    settings = [f.name for cls in (Integration, Thresholds) for f in dataclasses.fields(cls)]
+    width = max(len(n) for n in [*PARAMETERS, *settings])
+    for name, info in PARAMETERS.items():
+        models = "" if set(info.models) == set(MODELS) else f"  [{', '.join(info.models)}]"
+        unit = info.unit or "-"
+        lines.append(f"  {name:<{width}}  {_shown(info.default):<12} {unit:<14}"
+                     f"{info.description}{models}")
+    for title, cls in (("integration settings", Integration),
+                       ("classifier thresholds", Thresholds)):
+        lines += ["", f"{title} (--set NAME=VALUE), default and type:"]
+        for f in dataclasses.fields(cls):
+            lines.append(f"  {f.name:<{width}}  {_shown(f.default):<12} {f.type}")
+    lines += ["", "Dimensionless quantities use the half-backlash b as length and 1/omega_n as "
+              "time scale; docs/model.md and docs/spec.md describe every entry."]
+    return "\n".join(lines)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gearatlas", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"gearatlas {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("point", help="integrate and classify one grid point")
+    p = sub.add_parser("point", help="integrate and classify one grid point",
+                       description="Integrate and classify one point of a model, print its "
+                       "dimensionless groups and result.", epilog=point_help_epilog(),
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--model", default="gear6dof", choices=["gear6dof", "sdof"])
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="a model parameter or integration setting (repeatable); "
@@ -68,12 +114,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
-    except InputError as exc:
-        print(f"gearatlas: error: {exc}", file=sys.stderr)
-        return 2
+        args = parser.parse_args(argv)
+        try:
+            status = int(args.func(args) or 0)
+        except InputError as exc:
+            print(f"gearatlas: error: {exc}", file=sys.stderr)
+            status = 2
+        sys.stdout.flush()  # here, so that a closed pipe is caught below, not at exit
+        return status
+    except BrokenPipeError:
+        # The reader went away (`gearatlas point | head -1`): not an error of ours. Point
+        # stdout at /dev/null so that the interpreter's final flush does not complain.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, what a shell reports for a command killed by the pipe
 
 
 if __name__ == "__main__":

@@ -111,6 +111,14 @@ CLUSTER_CONFIG = {
 }
 
 
+def default_workers() -> int:
+    """Worker processes of an embedded cluster by default: one per core this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
 def local_cluster(n_workers: int = 2, **kwargs: Any):
     """The embedded cluster: worker processes, one thread each, everything on 127.0.0.1.
 
@@ -159,7 +167,8 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
     spec : SweepSpec or path
         The sweep (a path is read with :func:`load_spec`).
     workers : int, optional
-        Worker processes of the embedded ``LocalCluster`` (default 2). Not with ``scheduler``.
+        Worker processes of the embedded ``LocalCluster`` (default :func:`default_workers`,
+        one per core). Not with ``scheduler``.
     scheduler : str, optional
         Address of an existing dask scheduler (any cluster; the store is written here, by the
         client, so workers need no access to it).
@@ -227,7 +236,7 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
                                    chunks_total=len(chunks), chunks_before=len(chunks) - len(todo))
             if todo:
                 if client is None:
-                    cluster = local_cluster(workers or 2)
+                    cluster = local_cluster(workers or default_workers())
                     from distributed import Client
 
                     client = Client(cluster)
