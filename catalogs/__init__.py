@@ -4,7 +4,7 @@ opening and listing sweeps in xarray, decoding the CF regime flags, and the plot
 Writing (used by ``pipeline``): :func:`create_sweep`, :func:`open_writer`, :func:`write_chunk`,
 :func:`completed_chunks`, :func:`sweep_lock`. Reading: :func:`open_sweep`, :func:`open_atlas`,
 :func:`list_sweeps`, :func:`sweep_summary` and the regime helpers. Plots return the
-:class:`matplotlib.figure.Figure` and write PNG or SVG when given a path.
+:class:`matplotlib.figure.Figure` and write PNG, SVG or PDF when given a path.
 """
 
 from ._atlas import (

@@ -140,12 +140,12 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser("plot", help="draw a regime/LLE/period/separation map or a "
                               "bifurcation diagram of a sweep",
-                              description="Draw one figure of a sweep to PNG or SVG.")
+                              description="Draw one figure of a sweep to PNG, SVG or PDF.")
     p.add_argument("kind", choices=PLOT_KINDS, help="what to draw")
     p.add_argument("store", metavar="STORE", help="the zarr store directory")
     p.add_argument("--sweep", metavar="NAME", help="the sweep (optional if the store has one)")
     p.add_argument("-o", "--output", metavar="FILE",
-                   help="output file, .png or .svg (default NAME-KIND.png)")
+                   help="output file, .png, .svg or .pdf (default NAME-KIND.png)")
     p.add_argument("--at", type=_float, nargs="+", action="extend", metavar="VALUE",
                    help="bifurcation: values of the held (non-frequency) axis, one panel each "
                    "(nearest grid line; default first, middle and last)")

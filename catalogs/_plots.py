@@ -2,22 +2,26 @@
 point (time history, phase portrait, Poincare map, spectrum).
 
 Every function builds a :class:`matplotlib.figure.Figure` without pyplot (no global state, no
-display needed: the Agg and SVG canvases draw it), returns it, and writes it to ``path`` (.png or
-.svg) when one is given.
+display needed: the Agg, SVG and PDF canvases draw it), returns it, and writes it to ``path``
+(.png, .svg or .pdf) when one is given. Axis labels come from the variables' ``long_name`` and
+``units`` attributes, with the model's symbol of the quantity.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 
 import numpy as np
 import xarray as xr
 from matplotlib import colormaps
+from matplotlib.collections import PatchCollection
 from matplotlib.colors import BoundaryNorm, ListedColormap, Normalize, TwoSlopeNorm
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch
+from matplotlib.patches import Patch, Rectangle
+from matplotlib.ticker import MaxNLocator
 
 from workers import InputError
 
@@ -43,7 +47,24 @@ REGIME_COLORS = {
 }
 NOT_COMPUTED_COLOR = "#d9d9d9"
 NO_PERIOD_COLOR = "#f0e6c8"
-FORMATS = (".png", ".svg")
+FORMATS = (".png", ".svg", ".pdf")
+NOT_OK_HATCH = "////"
+NOT_OK_EDGE = "0.55"  # mid grey: visible on dark and on pale cells
+
+#: Symbols (matplotlib mathtext) of the quantities, shown after the long_name in labels.
+SYMBOLS = {
+    "mesh_frequency": r"$\Omega$", "mesh_damping": r"$\zeta_h$", "load": r"$F_T$",
+    "x0": r"$X_0$", "v0": r"$X'_0$", "module": r"$m_n$", "teeth_pinion": r"$z_1$",
+    "teeth_gear": r"$z_2$", "pressure_angle_deg": r"$\alpha$", "face_width": r"$w$",
+    "density": r"$\rho$", "mesh_stiffness": r"$k_m$", "stiffness_ratio": r"$k_d/k_s$",
+    "half_backlash": r"$b$", "support_stiffness": r"$k_b$", "support_damping": r"$\zeta_b$",
+    "friction": r"$\mu$", "harmonics": r"$H$",
+    "lle": r"$\lambda_1$", "period": r"$n$", "poincare_dte": r"$X$", "dte_mean": r"$X$",
+    "dte_rms": r"$X$", "dte_peak_to_peak": r"$X$",
+}
+#: How a dimensionless ('1') quantity is scaled, for the brackets of its label.
+_SCALES = {"lle": r"per unit $\tau$", "lle_error": r"per unit $\tau$",
+           "period": "mesh periods"}
 
 
 # --------------------------------------------------------------------------- helpers
@@ -53,7 +74,8 @@ def _check_path(path) -> str | None:
     p = os.fspath(path)
     ext = os.path.splitext(p)[1].lower()
     if ext not in FORMATS:
-        raise InputError(f"figure path {p!r} must end in .png or .svg; e.g. regime-map.png")
+        raise InputError(f"figure path {p!r} must end in .png, .svg or .pdf; e.g. "
+                         "regime-map.png")
     parent = os.path.dirname(os.path.abspath(p))
     if not os.path.isdir(parent):
         raise InputError(f"figure path {p!r}: directory {parent!r} does not exist; create it "
@@ -83,11 +105,60 @@ def _axes_names(ds) -> tuple[str, str]:
     return x, y
 
 
-def _label(coord: xr.DataArray) -> str:
-    units = coord.attrs.get("units")
-    if units == "1" and coord.name in S.HALF_BACKLASH_SCALED:
-        units = "half-backlash"  # dimensionless, but the scale matters to the reader
-    return f"{coord.name} [{units}]" if units else str(coord.name)
+def _units_text(units: str) -> str:
+    """CF units as mathtext: 'N m-1' -> 'N m$^{-1}$'."""
+    return re.sub(r"([A-Za-z])(-?\d+)\b", r"\1$^{\2}$", units)
+
+
+def _units_of(da: xr.DataArray) -> str:
+    """What goes in the label's brackets: the units, or the scale of a dimensionless quantity
+    ('' when plainly dimensionless)."""
+    units = da.attrs.get("units")
+    if units == "1" and da.name in S.HALF_BACKLASH_SCALED:
+        return "half-backlash"  # dimensionless, but the scale matters to the reader
+    if units == "1" or units is None:
+        return _SCALES.get(str(da.name), "")
+    return _units_text(units)
+
+
+def _name_of(da: xr.DataArray) -> str:
+    """long_name and symbol, e.g. 'bearing support stiffness $k_b$'."""
+    name = str(da.attrs.get("long_name", da.name))
+    symbol = SYMBOLS.get(str(da.name))
+    return f"{name} {symbol}" if symbol else name
+
+
+def _label(da: xr.DataArray, *, short: bool = False) -> str:
+    """'long_name symbol [units]'; ``short``: the symbol alone when there is one."""
+    units = _units_of(da)
+    name = SYMBOLS.get(str(da.name), _name_of(da)) if short else _name_of(da)
+    return f"{name} [{units}]" if units else name
+
+
+def _not_ok_cells(ds, x, y) -> np.ndarray:
+    """Computed cells whose classification status is not 'ok' (unsettled, ...), as (y, x)."""
+    values, meanings = _flags(ds["status"])
+    status = _grid(ds, "status", x, y)
+    ok = [v for v, m in zip(values, meanings, strict=True) if m == "ok"]
+    return np.isin(status, values) & ~np.isin(status, ok)
+
+
+def _hatch_not_ok(ax, ds, x, y) -> list:
+    """Hatch the computed cells whose status is not 'ok'; the legend handle (or none)."""
+    cells = _not_ok_cells(ds, x, y)
+    if not cells.any():
+        return []
+    xe, ye = _edges(ds[x]), _edges(ds[y])
+    rects = [Rectangle((xe[j], ye[i]), xe[j + 1] - xe[j], ye[i + 1] - ye[i])
+             for i, j in np.argwhere(cells)]
+    ax.add_collection(PatchCollection(rects, facecolor="none", edgecolor=NOT_OK_EDGE,
+                                      linewidth=0.0, hatch=NOT_OK_HATCH, zorder=3,
+                                      label="status not ok"))
+    values, meanings = _flags(ds["status"])
+    status = _grid(ds, "status", x, y)
+    present = [m for v, m in zip(values, meanings, strict=True) if (status[cells] == v).any()]
+    return [Patch(facecolor="white", edgecolor=NOT_OK_EDGE, hatch=NOT_OK_HATCH,
+                  label="status " + ", ".join(present))]
 
 
 def _is_log(coord: xr.DataArray) -> bool:
@@ -171,7 +242,7 @@ def plot_regime_map(ds: xr.Dataset, path=None) -> Figure:
     ds : xarray.Dataset
         A sweep from :func:`catalogs.open_sweep`.
     path : str or path, optional
-        Write the figure there (.png or .svg).
+        Write the figure there (.png, .svg or .pdf).
 
     Returns
     -------
@@ -195,6 +266,7 @@ def plot_regime_map(ds: xr.Dataset, path=None) -> Figure:
     handles = [Patch(facecolor=c, label=m) for m, c in zip(meanings, colors, strict=False)]
     if (index == len(values)).any():
         handles.append(Patch(facecolor=NOT_COMPUTED_COLOR, edgecolor="0.5", label="not computed"))
+    handles += _hatch_not_ok(ax, ds, x, y)
     _legend(ax, handles, title="regime")
     ax.set_title(_title(ds, "regime map", regime))
     return _finish(fig, path)
@@ -214,6 +286,7 @@ def _scalar_map(ds, var, *, cmap, norm, label, what, extra_handles=()) -> Figure
     cbar = fig.colorbar(mesh, ax=ax, pad=0.02)
     cbar.set_label(label)
     _setup_grid_axes(ax, ds, x, y)
+    handles += _hatch_not_ok(ax, ds, x, y)
     _legend(ax, [*handles, *extra_handles], outside=False)
     ax.set_title(_title(ds, what, regime))
     return fig, ax, cbar
@@ -243,10 +316,12 @@ def plot_lle_map(ds: xr.Dataset, path=None) -> Figure:
     else:
         span = max(abs(lo), abs(hi), 1e-12)
         norm = Normalize(vmin=min(lo, -span), vmax=max(hi, span))
-    units = ds["lle"].attrs.get("units", "1")
-    fig, _, _ = _scalar_map(ds, "lle", cmap="RdBu_r", norm=norm,
-                            label=f"lle [{units}] (per unit dimensionless time)",
-                            what="largest Lyapunov exponent")
+    fig, _, cbar = _scalar_map(ds, "lle", cmap="RdBu_r", norm=norm, label=_label(ds["lle"]),
+                               what="largest Lyapunov exponent")
+    # a TwoSlopeNorm bar is linear on either side of 0: tick each side, and 0 itself
+    ticks = np.union1d(MaxNLocator(4).tick_values(norm.vmin, 0.0),
+                       MaxNLocator(4).tick_values(0.0, norm.vmax))
+    cbar.set_ticks(ticks[(ticks >= norm.vmin) & (ticks <= norm.vmax)])
     return _finish(fig, path)
 
 
@@ -254,9 +329,8 @@ def plot_separation_map(ds: xr.Dataset, path=None) -> Figure:
     """The fraction of the sampled time with the teeth separated, 0..1."""
     _check_sweep(ds)
     path = _check_path(path)
-    units = ds["separation_fraction"].attrs.get("units", "1")
     fig, _, _ = _scalar_map(ds, "separation_fraction", cmap="viridis",
-                            norm=Normalize(0.0, 1.0), label=f"separation_fraction [{units}]",
+                            norm=Normalize(0.0, 1.0), label=_label(ds["separation_fraction"]),
                             what="tooth separation fraction")
     return _finish(fig, path)
 
@@ -276,7 +350,7 @@ def plot_period_map(ds: xr.Dataset, path=None) -> Figure:
         if none.any() else []
     masked = ds.assign(period=ds["period"].where(ds["period"] > 0))
     fig, ax, cbar = _scalar_map(masked, "period", cmap=cmap, norm=norm,
-                                label="period [mesh periods]", what="period map",
+                                label=_label(ds["period"]), what="period map",
                                 extra_handles=extra)
     if none.any():
         values, _ = _flags(ds["regime"])
@@ -312,7 +386,7 @@ def plot_bifurcation(ds: xr.Dataset, at=None, path=None, *, axis: str | None = N
     at : float or sequence of float, optional
         Values of the held axis; default its first, middle and last values.
     path : str or path, optional
-        Write the figure there (.png or .svg).
+        Write the figure there (.png, .svg or .pdf).
     axis : str, optional
         The axis held fixed; default the one that is not the frequency axis.
     """
@@ -337,7 +411,7 @@ def plot_bifurcation(ds: xr.Dataset, at=None, path=None, *, axis: str | None = N
     fig = Figure(figsize=(8.0, 1.0 + 2.3 * n), layout="constrained")
     panels = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
     present: set[str] = set()
-    units = ds[held].attrs.get("units", "")
+    units = _units_of(ds[held])
     for ax, value in zip(panels, at, strict=True):
         line = select_line(ds, value, axis=held)
         xv = np.asarray(line[fx].values, dtype=float)
@@ -352,7 +426,8 @@ def plot_bifurcation(ds: xr.Dataset, at=None, path=None, *, axis: str | None = N
             xs = np.repeat(xv[m], pts.shape[1])
             ys = pts[m].ravel()
             ok = np.isfinite(ys)
-            ax.scatter(xs[ok], ys[ok], s=1.5, color=_regime_color(name, code), linewidths=0,
+            size = 6.0 if name in ("periodic", "subharmonic") else 1.5  # few points: larger
+            ax.scatter(xs[ok], ys[ok], s=size, color=_regime_color(name, code), linewidths=0,
                        rasterized=True)
             present.add(name)
         if unb_code is not None and (reg == unb_code).any():
@@ -365,9 +440,9 @@ def plot_bifurcation(ds: xr.Dataset, at=None, path=None, *, axis: str | None = N
                     transform=ax.get_xaxis_transform())
             present.add(S.NOT_COMPUTED_LABEL)
         held_value = float(line[held].values)
-        ax.set_title(f"{held} = {held_value:.4g} {units}".rstrip(), fontsize="medium")
-        ax.set_ylabel(_label(ds["poincare_dte"]) if "units" in ds["poincare_dte"].attrs
-                      else "poincare_dte")
+        ax.set_title(f"{_name_of(ds[held])} = {held_value:.4g} {units}".rstrip(),
+                     fontsize="medium")
+        ax.set_ylabel(_label(ds["poincare_dte"], short=True))  # the title names it
         if _is_log(ds[fx]):
             ax.set_xscale("log")
     panels[-1].set_xlabel(_label(ds[fx]))
@@ -381,11 +456,45 @@ def plot_bifurcation(ds: xr.Dataset, at=None, path=None, *, axis: str | None = N
                               label="not computed"))
     _legend(panels[0], handles, title="regime")
     fig.suptitle(f"bifurcation diagram of sweep {ds.attrs.get('sweep', '')!r}: Poincare DTE "
-                 f"vs {fx}")
+                 f"vs {_name_of(ds[fx])}")
     return _finish(fig, path)
 
 
 # --------------------------------------------------------------------------- one point
+#: The DTE spectrum of plot_point is drawn down to this fraction of its peak (120 dB).
+SPECTRUM_RANGE = 1e-6
+
+
+def _poincare_panel(ax, x: np.ndarray, v: np.ndarray, context: tuple[np.ndarray, ...]) -> None:
+    """Poincare points, large when there are few distinct ones (period n), on plain tick labels.
+
+    A period-n orbit repeats to ~1e-12: autoscaling would zoom onto the rounding noise and
+    label the axis with an offset ('1e-12 + 1.0968'); for such a cluster the limits are those of
+    the trajectory (``context``: its DTE and velocity), so the panel shows where on the orbit the
+    section sits.
+    """
+    ok = np.isfinite(x) & np.isfinite(v)
+    x, v = x[ok], v[ok]
+    distinct = np.unique(np.round(np.column_stack([x, v]), 6), axis=0) if x.size else x
+    few = len(distinct) <= 64
+    ax.scatter(x, v, s=36 if few else 6, color="C3", zorder=2)
+    ax.ticklabel_format(useOffset=False)
+    for values, around, set_lim in ((x, context[0], ax.set_xlim), (v, context[1], ax.set_ylim)):
+        if not values.size:
+            continue
+        lo, hi = float(values.min()), float(values.max())
+        scale = max(abs(lo), abs(hi), 1e-3)
+        if hi - lo < 1e-3 * scale:  # one cluster: the trajectory's range, or +-5 % around it
+            around = np.asarray(around)[np.isfinite(around)]
+            a, b = ((float(around.min()), float(around.max())) if around.size
+                    else (lo, hi))
+            a, b = min(a, lo), max(b, hi)
+            if b - a < 1e-3 * scale:
+                a, b = 0.5 * (lo + hi) - 0.05 * scale, 0.5 * (lo + hi) + 0.05 * scale
+            margin = 0.05 * (b - a)
+            set_lim(a - margin, b + margin)
+
+
 def plot_point(result, path=None, *, periods: int = 20) -> Figure:
     """One point: DTE time history, phase portrait, Poincare map and DTE spectrum.
 
@@ -394,7 +503,7 @@ def plot_point(result, path=None, *, periods: int = 20) -> Figure:
     result : workers.PointResult
         From ``run_point(..., trajectory=True)``.
     path : str or path, optional
-        Write the figure there (.png or .svg).
+        Write the figure there (.png, .svg or .pdf).
     periods : int
         Mesh periods of the time history shown (the last ones of the sampled window).
 
@@ -430,14 +539,19 @@ def plot_point(result, path=None, *, periods: int = 20) -> Figure:
     a2.set_xlabel("DTE [half-backlash]")
     a2.set_ylabel("DTE velocity [half-backlash per unit tau]")
     a2.set_title("phase portrait", fontsize="medium")
-    a3.scatter(result.poincare_dte, result.poincare_dte_velocity, s=6, color="C3")
+    _poincare_panel(a3, np.asarray(result.poincare_dte),
+                    np.asarray(result.poincare_dte_velocity), (x, v))
     a3.set_xlabel("DTE [half-backlash]")
     a3.set_ylabel("DTE velocity [half-backlash per unit tau]")
     a3.set_title("Poincare map (once per mesh period)", fontsize="medium")
     order = np.asarray(result.spectrum_order)
     amp = np.asarray(result.spectrum_amplitude)
     shown = (order > 0) & (order <= 4.0)
-    a4.semilogy(order[shown], np.maximum(amp[shown], 1e-12), lw=0.8, color="C0")
+    finite = amp[shown][np.isfinite(amp[shown])]
+    peak = float(finite.max()) if finite.size and finite.max() > 0 else 1.0
+    floor = peak * SPECTRUM_RANGE  # relative to the peak: numerical noise is not drawn
+    a4.semilogy(order[shown], np.maximum(amp[shown], floor), lw=0.8, color="C0")
+    a4.set_ylim(bottom=floor / 2, top=peak * 3)
     lines = np.isfinite(result.line_order) & (np.asarray(result.line_order) > 0)
     a4.plot(np.asarray(result.line_order)[lines], np.asarray(result.line_amplitude)[lines], "o",
             color="C3", ms=4, label="dominant lines")

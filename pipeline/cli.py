@@ -103,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "lists comma-separated")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE", help="write time history, phase portrait, Poincare "
-                   "map and spectrum to FILE (.png or .svg)")
+                   "map and spectrum to FILE (.png, .svg or .pdf)")
     p.set_defaults(func=_cmd_point)
 
     # submit, status, cluster (pipeline) and list, inspect, plot (catalogs)

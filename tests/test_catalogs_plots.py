@@ -6,6 +6,9 @@ import re
 
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import PatchCollection, QuadMesh
+from matplotlib.colors import TwoSlopeNorm
 from matplotlib.image import imread
 
 import catalogs
@@ -44,6 +47,11 @@ def sweep(tmp_path_factory):
     return store, catalogs.open_sweep(store, "pl"), regime
 
 
+def _mesh(ax):
+    """The data layer of a map: the last QuadMesh (overlays and hatching come after it)."""
+    return [c for c in ax.collections if isinstance(c, QuadMesh)][-1]
+
+
 def _legend_texts(ax):
     legend = ax.get_legend()
     return [t.get_text() for t in legend.get_texts()] if legend else []
@@ -65,10 +73,13 @@ def test_regime_map(sweep, tmp_path):
     fig = catalogs.plot_regime_map(ds, out)
     _check_png(out)
     ax = fig.axes[0]
-    assert ax.get_xlabel() == "mesh_frequency [1]"
-    assert ax.get_ylabel() == "load [1]"
+    assert ax.get_xlabel() == r"mesh frequency $\Omega$"
+    assert ax.get_ylabel() == r"static mesh force $F_T$"
     assert ax.get_yscale() == "log" and ax.get_xscale() == "linear"
-    assert _legend_texts(ax) == [*REGIMES, "not computed"]
+    status = ds["status"].values
+    not_ok = sorted({int(c) for c in status[(status > 0)]})
+    hatched = ["status " + ", ".join(workers.STATUS[c] for c in not_ok)] if not_ok else []
+    assert _legend_texts(ax) == [*REGIMES, "not computed", *hatched]
     assert "8 of 48 points not computed" in ax.get_title()  # chunk (1, 1): 1 x 8 points
     shown = np.asarray(ax.collections[0].get_array()).reshape(3, 16)
     want = np.where(regime >= 0, regime, 5)  # not computed is the sixth colour
@@ -89,11 +100,11 @@ def test_lle_map(sweep, tmp_path):
     fig = catalogs.plot_lle_map(ds, out)
     _check_png(out)
     ax, cax = fig.axes
-    assert ax.get_xlabel() == "mesh_frequency [1]"
-    assert cax.get_ylabel().startswith("lle [1]")
+    assert ax.get_xlabel() == r"mesh frequency $\Omega$"
+    assert cax.get_ylabel() == r"largest Lyapunov exponent $\lambda_1$ [per unit $\tau$]"
     assert "not computed" in _legend_texts(ax)
     lle = ds["lle"].values
-    mesh = ax.collections[-1]
+    mesh = _mesh(ax)
     lo, hi = np.nanmin(lle), np.nanmax(lle)
     assert mesh.norm.vmin == pytest.approx(lo) and mesh.norm.vmax == pytest.approx(hi)
     if lo < 0 < hi:
@@ -107,7 +118,7 @@ def test_period_map(sweep, tmp_path):
     fig = catalogs.plot_period_map(ds, out)
     _check_png(out)
     ax, cax = fig.axes[:2]
-    assert cax.get_ylabel() == "period [mesh periods]"
+    assert cax.get_ylabel() == r"subharmonic order $n$ [mesh periods]"
     ticks = cax.get_yticks()
     assert np.all(ticks == np.round(ticks)) and ticks.min() >= 1
     texts = _legend_texts(ax)
@@ -122,9 +133,9 @@ def test_separation_map(sweep, tmp_path):
     fig = catalogs.plot_separation_map(ds, out)
     _check_png(out)
     ax, cax = fig.axes
-    assert cax.get_ylabel() == "separation_fraction [1]"
-    assert ax.collections[-1].norm.vmin == 0.0 and ax.collections[-1].norm.vmax == 1.0
-    assert ax.get_ylabel() == "load [1]"
+    assert cax.get_ylabel() == "tooth separation fraction"
+    assert _mesh(ax).norm.vmin == 0.0 and _mesh(ax).norm.vmax == 1.0
+    assert ax.get_ylabel() == r"static mesh force $F_T$"
 
 
 def test_bifurcation_stacked(sweep, tmp_path):
@@ -134,10 +145,10 @@ def test_bifurcation_stacked(sweep, tmp_path):
     _check_png(out)
     panels = fig.axes
     assert len(panels) == 2
-    assert panels[0].get_title() == "load = 0.02 1"
-    assert panels[1].get_title() == "load = 0.3 1"
-    assert panels[-1].get_xlabel() == "mesh_frequency [1]"
-    assert all(p.get_ylabel() == "poincare_dte [half-backlash]" for p in panels)
+    assert panels[0].get_title() == r"static mesh force $F_T$ = 0.02"
+    assert panels[1].get_title() == r"static mesh force $F_T$ = 0.3"
+    assert panels[-1].get_xlabel() == r"mesh frequency $\Omega$"
+    assert all(p.get_ylabel() == r"$X$ [half-backlash]" for p in panels)
     rows = regime[[0, 2]]
     present = [r for k, r in enumerate(REGIMES) if (rows == k).any() and r != "unbounded"]
     want = present + (["not computed"] if (rows < 0).any() else [])
@@ -154,7 +165,7 @@ def test_bifurcation_default_rows_and_bad_axis(sweep):
     _, ds, _ = sweep
     fig = catalogs.plot_bifurcation(ds)
     assert [p.get_title() for p in fig.axes] == [
-        "load = 0.02 1", "load = 0.05 1", "load = 0.3 1"]
+        rf"static mesh force $F_T$ = {v}" for v in ("0.02", "0.05", "0.3")]
     with pytest.raises(InputError, match="axis='support_stiffness' is not a grid axis"):
         catalogs.plot_bifurcation(ds, axis="support_stiffness")
     with pytest.raises(InputError, match=r"at=\[\] is empty"):
@@ -163,8 +174,8 @@ def test_bifurcation_default_rows_and_bad_axis(sweep):
 
 def test_plot_paths_are_checked(sweep, tmp_path):
     _, ds, _ = sweep
-    with pytest.raises(InputError, match=r"must end in \.png or \.svg"):
-        catalogs.plot_regime_map(ds, tmp_path / "map.pdf")
+    with pytest.raises(InputError, match=r"must end in \.png, \.svg or \.pdf"):
+        catalogs.plot_regime_map(ds, tmp_path / "map.jpg")
     with pytest.raises(InputError, match="does not exist"):
         catalogs.plot_regime_map(ds, tmp_path / "missing" / "map.png")
     with pytest.raises(InputError, match="expected a sweep Dataset"):
@@ -235,7 +246,7 @@ def test_cli_plot_defaults_and_at(sweep, tmp_path, monkeypatch, capsys):
         _check_png(tmp_path / f"pl-{kind}.png")
     assert main(["plot", "bifurcation", store, "--sweep", "pl", "--at", "0.05", "0.3",
                  "-o", "b.svg"]) == 0
-    assert (tmp_path / "b.svg").read_text().count("load = 0.") == 2
+    assert (tmp_path / "b.svg").read_text().count("static mesh force $F_T$ = 0.") == 2
     assert "figure written to b.svg" in capsys.readouterr().out
 
 
@@ -246,7 +257,7 @@ def test_cli_plot_defaults_and_at(sweep, tmp_path, monkeypatch, capsys):
     (["plot", "regime-map", "{store}", "--at", "1"],
      "gearatlas: error: --at .* applies only to 'plot bifurcation'"),
     (["plot", "lle-map", "{store}", "-o", "{tmp}/x.jpg"],
-     r"gearatlas: error: figure path .* must end in \.png or \.svg"),
+     r"gearatlas: error: figure path .* must end in \.png, \.svg or \.pdf"),
 ])
 def test_cli_errors_exit_2(sweep, tmp_path, capsys, argv, match):
     store, _, _ = sweep
@@ -267,3 +278,86 @@ def test_cli_inspect_needs_sweep_when_several(sweep, tmp_path, capsys):
                               spec_text="", fingerprint=name)
     assert main(["inspect", store]) == 2
     assert "holds several sweeps (a, b); choose one with --sweep NAME" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- readability
+def _hatched(ax):
+    return [c for c in ax.collections if isinstance(c, PatchCollection) and c.get_hatch()]
+
+
+def test_non_ok_points_are_hatched_on_the_maps(sweep):
+    _, ds, regime = sweep
+    ds = ds.load()
+    status = np.where(regime >= 0, 0, -1).astype(np.int8)
+    marked = {(0, 3): 1, (1, 10): 2, (2, 5): 1}  # (load index, frequency index): code
+    for (i, j), code in marked.items():
+        status[i, j] = code
+    ds["status"] = ds["status"].copy(data=status)
+    for plot in (catalogs.plot_regime_map, catalogs.plot_lle_map,
+                 catalogs.plot_separation_map):
+        ax = plot(ds).axes[0]
+        (layer,) = _hatched(ax)
+        boxes = [(p.vertices[:, 0].min(), p.vertices[:, 0].max(), p.vertices[:, 1].min(),
+                  p.vertices[:, 1].max()) for p in layer.get_paths()]
+        assert len(boxes) == len(marked), plot.__name__
+        for i, j in marked:  # each marked point inside exactly one hatched cell
+            inside = [x0 < FREQ[j] < x1 and y0 < LOAD[i] < y1 for x0, x1, y0, y1 in boxes]
+            assert sum(inside) == 1, (plot.__name__, i, j)
+        assert "status unsettled, aperiodic_stable" in _legend_texts(ax)
+    ds["status"] = ds["status"].copy(data=np.where(regime >= 0, 0, -1).astype(np.int8))
+    assert not _hatched(catalogs.plot_regime_map(ds).axes[0])
+
+
+def test_pdf_output(sweep, tmp_path, capsys):
+    store, ds, _ = sweep
+    catalogs.plot_regime_map(ds, tmp_path / "map.pdf")
+    assert (tmp_path / "map.pdf").read_bytes()[:5] == b"%PDF-"
+    assert main(["plot", "bifurcation", store, "-o", str(tmp_path / "b.pdf")]) == 0
+    assert (tmp_path / "b.pdf").read_bytes()[:5] == b"%PDF-"
+
+
+def test_lle_scale_is_diverging_and_centred_on_zero(sweep):
+    _, ds, regime = sweep
+    ds = ds.load()
+    lle = np.where(regime >= 0, np.linspace(-0.03, 0.15, regime.size).reshape(regime.shape),
+                   np.nan)
+    ds["lle"] = ds["lle"].copy(data=lle)
+    fig = catalogs.plot_lle_map(ds)
+    ax, cax = fig.axes
+    norm = _mesh(ax).norm
+    assert isinstance(norm, TwoSlopeNorm) and norm.vcenter == 0.0
+    assert norm.vmin == pytest.approx(np.nanmin(lle)) and norm.vmax == pytest.approx(
+        np.nanmax(lle))
+    assert norm(0.0) == 0.5  # zero is the middle (white) of RdBu_r
+    ticks = cax.get_yticks()
+    assert 0.0 in ticks and (ticks < 0).any() and (ticks > 0).any()
+
+
+def test_labels_come_from_the_attributes(sweep):
+    _, ds, _ = sweep
+    ds = ds.copy()
+    ds["mesh_frequency"].attrs["long_name"] = "dimensionless mesh frequency"
+    ds["load"].attrs["units"] = "N m-1"  # pretend: a dimensional axis
+    ax = catalogs.plot_regime_map(ds).axes[0]
+    assert ax.get_xlabel() == r"dimensionless mesh frequency $\Omega$"
+    assert ax.get_ylabel() == r"static mesh force $F_T$ [N m$^{-1}$]"
+
+
+def test_point_poincare_panel_and_spectrum_are_readable():
+    res = workers.run_point(MODEL, {"mesh_frequency": 0.8, "load": 0.1}, integration=INTEG,
+                            trajectory=True)
+    assert res.period == 1  # a period-1 orbit: every Poincare point in one place
+    fig = catalogs.plot_point(res)
+    FigureCanvasAgg(fig).draw()
+    _, _, a3, a4 = fig.axes
+    assert a3.xaxis.get_offset_text().get_text() == ""
+    assert a3.yaxis.get_offset_text().get_text() == ""
+    lo, hi = a3.get_xlim()
+    assert lo <= np.min(res.dte) and hi >= np.max(res.dte)  # the orbit's window, not 1e-12
+    assert a3.collections[0].get_sizes()[0] >= 30
+    order, amp = np.asarray(res.spectrum_order), np.asarray(res.spectrum_amplitude)
+    peak = np.nanmax(amp[(order > 0) & (order <= 4.0)])
+    bottom, top = a4.get_ylim()
+    assert bottom == pytest.approx(peak * 1e-6 / 2) and top > peak
+    drawn = a4.lines[0].get_ydata()
+    assert np.min(drawn) >= peak * 1e-6 * (1 - 1e-12)
