@@ -80,14 +80,24 @@ def _user_view(ds: xr.Dataset) -> xr.Dataset:
     - the ``state`` dimension labelled by the component names, its integer position kept as
       the coordinate ``state_index``;
     - the attributes of the current schema on every variable and coordinate (so stores written
-      before a change of wording read like new ones), and the sweep attributes in a
+      before a change of wording read like new ones), except the stored CF flags and state
+      component names, which say what the stored codes mean; and the sweep attributes in a
       netCDF-safe encoding (:func:`catalogs._schema.dataset_attrs`).
     """
     model = ds.attrs.get("model")
     names = [v for v in S.VARIABLES if v in ds.data_vars]
     ds = ds[names + [v for v in ds.data_vars if v not in names and v != S.DONE_VARIABLE]]
     for v in names:
-        ds[v].attrs = S.variable_attrs(v, model)
+        stored = ds[v].attrs
+        attrs = S.variable_attrs(v, model)
+        # What the codes meant when they were written stays the store's own word (a later
+        # gearatlas may add status codes); only the wording and units are refreshed.
+        for key in ("flag_values", "flag_meanings", "state_components"):
+            if key in stored:
+                attrs[key] = stored[key]
+        if "flag_values" in stored:
+            attrs["flag_values"] = np.asarray(stored["flag_values"], dtype=ds[v].dtype)
+        ds[v].attrs = attrs
     for axis in S.axis_names(ds.attrs):
         if axis in ds.coords and axis in workers.PARAMETERS:
             spacing = ds[axis].attrs.get("spacing", "list")

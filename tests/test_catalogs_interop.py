@@ -153,7 +153,8 @@ def test_old_store_wording_reads_like_the_current_schema(sweep, tmp_path):
     shutil.copytree(store, old)
     edits = {"load": {"units": "dimensionless", "long_name": "static mesh force FT = F_T"},
              "dte_rms": {"units": "half-backlash", "long_name": "rms of the DTE"},
-             "regime": {"flag_values": [0, 1, 2, 3, 4]}}
+             "regime": {"flag_values": [0, 1, 2, 3, 4]},
+             "status": {"flag_values": [0, 1], "flag_meanings": "ok unsettled"}}
     for var, attrs in edits.items():
         meta = os.path.join(old, "io", var, "zarr.json")
         with open(meta, encoding="utf-8") as fh:
@@ -165,6 +166,9 @@ def test_old_store_wording_reads_like_the_current_schema(sweep, tmp_path):
     assert ds["load"].attrs["units"] == "1" and ds["load"].attrs["long_name"] == "static mesh force"
     assert ds["dte_rms"].attrs["units"] == "1"
     assert ds["regime"].attrs["flag_values"].dtype == np.int8
+    # the stored flags say what the stored codes mean: kept, not replaced by today's list
+    assert ds["status"].attrs["flag_meanings"] == "ok unsettled"
+    assert list(ds["status"].attrs["flag_values"]) == [0, 1]
     r0, r1 = _region((0, 0))
     np.testing.assert_array_equal(ds["dte_rms"].values[r0, r1], truth[(0, 0)]["dte_rms"])
 
