@@ -215,7 +215,7 @@ def _start_states(groups, initial_states):
 
 def run_chunk(model: str, params: dict | None, varying: dict[str, np.ndarray], *,
               integration: Integration | None = None, thresholds: Thresholds | None = None,
-              continue_along: int | None = None) -> ChunkResult:
+              continue_along: int | None = None, reverse: bool = False) -> ChunkResult:
     """Integrate, analyse and classify a chunk of grid points.
 
     Parameters
@@ -232,6 +232,8 @@ def run_chunk(model: str, params: dict | None, varying: dict[str, np.ndarray], *
     continue_along : int, optional
         Axis of S along which each point starts from the final state of its predecessor
         (the first from ``x0``, ``v0``): continuation, the way frequency jumps show up.
+    reverse : bool
+        Continue from the last point of each row to the first (a down sweep) instead.
 
     Returns
     -------
@@ -267,9 +269,13 @@ def run_chunk(model: str, params: dict | None, varying: dict[str, np.ndarray], *
             raise InputError(f"continue_along={continue_along!r} is not an axis of the chunk "
                              f"shape {shape!r}")
         moved = np.moveaxis(index, continue_along, -1)
+        if reverse:
+            moved = moved[..., ::-1]
         source[moved[..., 1:].reshape(-1)] = moved[..., :-1].reshape(-1)
         order = moved.reshape(-1)  # along each row, in order
     else:
+        if reverse:
+            raise InputError("reverse=True needs continue_along (the axis to sweep down)")
         order = index.reshape(-1)
     y_start = _start_states(groups, None)
     flat, _ = _integrate(model, groups, integration, thresholds, order.astype(np.int64), source,

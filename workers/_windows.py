@@ -170,34 +170,26 @@ def _metrics(buf: _Buffers, rows: np.ndarray, integration: Integration,
                 backside_fraction=stats[:, 5] / n_steps)
 
 
-def _still_shrinking(poincare: np.ndarray, period: np.ndarray, ratio: float) -> np.ndarray:
-    """Points of period n > 1 whose section distance m periods apart, for some divisor m < n,
-    is still shrinking: largest over the last quarter < ``ratio`` x largest over the first."""
+def _shrinking_lags(poincare: np.ndarray, max_lag: int, ratio: float) -> np.ndarray:
+    """(points, max_lag) bools: the section's distance n periods apart (n = 1 .. max_lag) is
+    still shrinking over the window: its largest value over the last quarter of the window
+    (after the first ``max_lag`` samples) is below ``ratio`` times that over the first."""
+    ns = poincare.shape[1]
+    q = max((ns - max_lag) // 4, 1)
+    first = analysis.lag_distances(poincare, max_lag, max_lag, max_lag + q)
+    last = analysis.lag_distances(poincare, max_lag, ns - q, ns)
+    return last < ratio * first
+
+
+def _still_shrinking(shrinking: np.ndarray, period: np.ndarray) -> np.ndarray:
+    """Points of period n > 1 whose distance m periods apart, for a divisor m < n of n, is
+    still shrinking (``shrinking`` from :func:`_shrinking_lags`): converging onto period m."""
     out = np.zeros(period.shape, dtype=bool)
-    ns = poincare.shape[1]
     for n in np.unique(period[period > 1]).tolist():
-        sel = np.flatnonzero(period == n)
-        sec = poincare[sel]
+        sel = period == n
         for m in range(1, n):
-            if n % m:
-                continue
-            dist = np.max(np.abs(sec[:, m:] - sec[:, :-m]), axis=2)
-            q = max((ns - m) // 4, n)
-            first = dist[:, :q].max(axis=1)
-            last = dist[:, -q:].max(axis=1)
-            out[sel] |= last < ratio * first
-    return out
-
-
-def _still_shrinking_lags(poincare: np.ndarray, lags: np.ndarray, ratio: float) -> np.ndarray:
-    """Points whose section distance n periods apart, for some n in ``lags``, is still
-    shrinking over the window (as in :func:`_still_shrinking`): converging onto period n."""
-    out = np.zeros(poincare.shape[0], dtype=bool)
-    ns = poincare.shape[1]
-    for n in lags.tolist():
-        dist = np.max(np.abs(poincare[:, n:] - poincare[:, :-n]), axis=2)
-        q = max((ns - n) // 4, n)
-        out |= dist[:, -q:].max(axis=1) < ratio * dist[:, :q].max(axis=1)
+            if n % m == 0:
+                out[sel] |= shrinking[sel, m - 1]
     return out
 
 
@@ -249,10 +241,10 @@ def integrate_points(model: str, groups: list[DimensionlessGroups], integration:
         total[active] = buf.used[active] + ns
         while active.size:
             poincare = buf.poincare[active]
-            tight = analysis.find_period(poincare, integration.max_period,
-                                         thresholds.period_tolerance)
-            loose = analysis.find_period(poincare, integration.max_period,
-                                         thresholds.loose_period_tolerance)
+            dist, scale = analysis.period_distances(poincare, integration.max_period)
+            tight = analysis.period_from_distances(dist, scale, thresholds.period_tolerance)
+            loose = analysis.period_from_distances(dist, scale,
+                                                   thresholds.loose_period_tolerance)
             blown = buf.blow[active] != 0
             aperiodic = (tight == 0) & (loose == 0) & ~blown
             carry = aperiodic & prev_aperiodic[active]
@@ -277,18 +269,19 @@ def integrate_points(model: str, groups: list[DimensionlessGroups], integration:
                 break
             final = blown | (tight == 1)
             multi = (tight > 1) & ~blown
-            if multi.any():
-                shrinking = _still_shrinking(poincare[multi], tight[multi],
-                                             thresholds.shrink_ratio)
-                final[np.flatnonzero(multi)[~shrinking]] = True
             chaotic = met["regime"] == _CHAOTIC
+            calm = aperiodic & ~chaotic
+            check = multi | calm
+            shrinking = np.zeros((active.size, integration.max_period), dtype=bool)
+            if check.any():
+                shrinking[check] = _shrinking_lags(poincare[check], integration.max_period,
+                                                   thresholds.shrink_ratio)
+            # period n is final unless still converging onto a divisor of n
+            final |= multi & ~_still_shrinking(shrinking, np.where(multi, tight, 0))
             enough = ~chaotic | ((pool_count[active] >= integration.lle_sample_periods)
                                  & (total[active] >= integration.chaos_min_periods))
-            calm = aperiodic & ~chaotic
-            if calm.any():  # an aperiodic, non-chaotic response still settling onto a period
-                lags = np.arange(1, integration.max_period + 1)
-                settling = _still_shrinking_lags(poincare[calm], lags, thresholds.shrink_ratio)
-                enough[np.flatnonzero(calm)[settling]] = False
+            # an aperiodic, non-chaotic response still settling onto some period
+            enough &= ~(calm & shrinking.any(axis=1))
             final |= carry & (met["regime"] == prev_regime[active]) & enough
             final &= blown | ~(scout & ~carry)  # an orbit found without the LLE needs one
             prev_regime[active] = met["regime"]

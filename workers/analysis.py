@@ -5,8 +5,12 @@ Plain numpy over a whole chunk at once (leading axis = points).
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
+import numpy as np
+from numba import njit
+
+from ._config import NJIT_FLAGS
 from .settings import Thresholds
 
 __all__ = [
@@ -44,6 +48,54 @@ N_LINES = 5
 _PERIODIC, _SUBHARMONIC, _QUASIPERIODIC, _CHAOTIC, _UNBOUNDED = range(5)
 
 
+@njit(**NJIT_FLAGS)
+def _lag_distances(sections, max_lag, lo, hi):
+    """``out[p, n - 1]`` = max over samples k in [lo, hi) and components of
+    ``|sections[p, k] - sections[p, k - n]|``, n = 1 .. max_lag (NaN if any term is NaN, as
+    numpy's max). One compiled pass instead of a numpy call per lag: the window driver calls
+    this for every window of every point, often for a single point."""
+    n_points, _, dim = sections.shape
+    out = np.empty((n_points, max_lag))
+    for p in range(n_points):
+        for n in range(1, max_lag + 1):
+            m = -np.inf
+            for k in range(lo, hi):
+                for d in range(dim):
+                    v = abs(sections[p, k, d] - sections[p, k - n, d])
+                    if v > m or math.isnan(v):
+                        m = v
+                        if math.isnan(v):
+                            break
+                if math.isnan(m):
+                    break
+            out[p, n - 1] = m
+    return out
+
+
+def lag_distances(sections: np.ndarray, max_lag: int, lo: int, hi: int) -> np.ndarray:
+    """See :func:`_lag_distances`; ``lo >= max_lag``."""
+    return _lag_distances(np.ascontiguousarray(sections, dtype=np.float64), int(max_lag),
+                          int(lo), int(hi))
+
+
+def period_distances(sections: np.ndarray, max_period: int) -> tuple[np.ndarray, np.ndarray]:
+    """Largest max-norm distance between Poincare points n periods apart, n = 1 .. max_period,
+    over the last ``samples - max_period`` samples, and each point's scale
+    ``max(1, max |state|)``: what :func:`find_period` compares (shapes (points, max_period)
+    and (points,))."""
+    n_samples = sections.shape[1]
+    finite = np.nan_to_num(np.abs(sections), nan=0.0, posinf=0.0)
+    scale = np.maximum(1.0, finite.max(axis=(1, 2)))
+    return lag_distances(sections, max_period, max_period, n_samples), scale
+
+
+def period_from_distances(dist: np.ndarray, scale: np.ndarray, tolerance: float) -> np.ndarray:
+    """The smallest n whose distance (:func:`period_distances`) is below
+    ``tolerance * scale``, or 0 (int16)."""
+    below = dist < tolerance * scale[:, None]  # NaN compares False: no period
+    return np.where(below.any(axis=1), below.argmax(axis=1) + 1, 0).astype(np.int16)
+
+
 def find_period(sections: np.ndarray, max_period: int, tolerance: float) -> np.ndarray:
     """Smallest n <= ``max_period`` with the Poincare section repeating every n periods.
 
@@ -61,17 +113,7 @@ def find_period(sections: np.ndarray, max_period: int, tolerance: float) -> np.n
     ndarray of int16, shape (points,)
         The period n, or 0 where none was found (or the sections are not finite).
     """
-    n_samples = sections.shape[1]
-    window = n_samples - max_period
-    finite = np.nan_to_num(np.abs(sections), nan=0.0, posinf=0.0)
-    scale = np.maximum(1.0, finite.max(axis=(1, 2)))
-    period = np.zeros(sections.shape[0], dtype=np.int16)
-    late = sections[:, n_samples - window:]
-    for n in range(max_period, 0, -1):  # downwards, so the smallest n wins
-        earlier = sections[:, n_samples - window - n: n_samples - n]
-        dist = np.max(np.abs(late - earlier), axis=(1, 2))
-        period[dist < tolerance * scale] = n
-    return period
+    return period_from_distances(*period_distances(sections, max_period), tolerance)
 
 
 def lyapunov_estimate(log_growth: np.ndarray, mesh_period: np.ndarray,
