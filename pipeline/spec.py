@@ -4,7 +4,8 @@ A spec is validated completely when it is built: every bad field raises one
 :class:`workers.InputError` (one line, naming the field, showing the value, stating the rule and
 suggesting the fix) before anything is written or submitted.
 
-The TOML form (the first axis is the first dimension of the atlas)::
+docs/spec.md lists every key with its default and rule. The TOML form (the first axis is the
+first dimension of the atlas)::
 
     [sweep]
     name = "demo"
