@@ -79,8 +79,12 @@ def parameter_rule(info: workers.ParameterInfo) -> str:
 
 
 def _default(value) -> str:
+    """A default as a TOML value (floats short when exact, e.g. 3e+08, 0.05)."""
     if isinstance(value, tuple):
-        return "[" + ", ".join(repr(v) for v in value) + "]"
+        return "[" + ", ".join(_default(v) for v in value) + "]"
+    if isinstance(value, float):
+        text = f"{value:g}" if float(f"{value:g}") == value else repr(value)
+        return text if any(c in text for c in ".e") else text + ".0"
     return repr(value)
 
 

@@ -88,9 +88,11 @@ def test_every_parameter_documented_with_its_default_and_unit():
         for name, value in workers.default_parameters(model).items():
             cells = rows[name]
             shown = cells[3].strip("`")
-            want = "[" + ", ".join(map(repr, value)) + "]" if isinstance(value, tuple) else repr(
-                value)
-            assert shown == want, name
+            if isinstance(value, str):
+                assert shown == repr(value), name
+            else:  # the cell is a TOML value: parse it as a spec would
+                assert tomllib.loads(f"x = {shown}")["x"] == (list(value) if isinstance(
+                    value, tuple) else value), name
             assert model in cells[1], name
 
 
