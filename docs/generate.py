@@ -6,8 +6,9 @@
 Each page is prose written by hand plus blocks between ``<!-- BEGIN GENERATED name -->`` and
 ``<!-- END GENERATED name -->`` markers. Only the blocks are rewritten, from:
 
-- ``workers.PARAMETERS`` (model parameters), ``workers.state_names`` (state components) and the
-  decision rule in ``workers.classify``'s docstring (docs/model.md);
+- ``workers.PARAMETERS`` (model parameters), ``workers.state_names`` (state components), the
+  window rule in ``workers._windows``'s docstring and the decision rule in
+  ``workers.classify``'s docstring (docs/model.md);
 - ``pipeline.spec.SWEEP_KEYS`` / ``AXIS_KEYS`` and the fields and docstrings of
   ``workers.Integration`` and ``workers.Thresholds`` (docs/spec.md);
 - ``catalogs._schema`` (variables, dimensions, flags, sweep attributes) (docs/schema.md).
@@ -108,6 +109,14 @@ def classifier_rule() -> str:
     if m:
         return m.group(1).strip()
     return re.split(r"\n\n(?:Returns|Parameters)\n", doc)[0].strip()  # the whole description
+
+
+def windows_rule() -> str:
+    """How a point is integrated until its label converges: ``workers._windows``'s docstring."""
+    import workers._windows as windows
+
+    doc = inspect.getdoc(windows) or ""
+    return doc.split("\n\n", 1)[1].strip() if "\n\n" in doc else doc.strip()
 
 
 # --------------------------------------------------------------------------- docs/spec.md
@@ -222,7 +231,7 @@ def variable_attributes_list() -> str:
 
 PAGES = {
     "model.md": {"parameters": parameters_table, "state": state_table,
-                 "classifier": classifier_rule},
+                 "windows": windows_rule, "classifier": classifier_rule},
     "spec.md": {"sweep-keys": sweep_keys_table, "axis-keys": axis_keys_table,
                 "axis-parameters": axis_parameters,
                 "integration": lambda: settings_table(workers.Integration),
