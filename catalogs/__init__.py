@@ -2,7 +2,8 @@
 opening and listing sweeps in xarray, decoding the CF regime flags, and the plots.
 
 Writing (used by ``pipeline``): :func:`create_sweep`, :func:`open_writer`, :func:`write_chunk`,
-:func:`completed_chunks`, :func:`sweep_lock`. Reading: :func:`open_sweep`, :func:`open_atlas`,
+:func:`completed_chunks`, :func:`sweep_lock`. Checking and repair: :func:`verify_sweep`,
+:func:`verify_store`, :func:`repair_sweep`. Reading: :func:`open_sweep`, :func:`open_atlas`,
 :func:`list_sweeps`, :func:`sweep_summary` and the regime helpers. Plots return the
 :class:`matplotlib.figure.Figure` and write PNG or SVG when given a path.
 """
@@ -38,6 +39,16 @@ from ._store import (
     sweep_lock,
     write_chunk,
 )
+from ._verify import (
+    REPAIR_HINT,
+    Damage,
+    VerifyReport,
+    done_chunks,
+    read_robust,
+    repair_sweep,
+    verify_store,
+    verify_sweep,
+)
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -50,6 +61,14 @@ __all__ = [
     "SweepWriter",
     "completed_chunks",
     "sweep_lock",
+    "verify_sweep",
+    "REPAIR_HINT",
+    "verify_store",
+    "repair_sweep",
+    "done_chunks",
+    "read_robust",
+    "Damage",
+    "VerifyReport",
     "open_sweep",
     "open_atlas",
     "list_sweeps",

@@ -105,9 +105,10 @@ def _array_shape(path: str, name: str, var: str) -> tuple[int, ...] | None:
 
 
 def _completion(path: str, name: str) -> tuple[int, int]:
-    group = zarr.open_group(path, path=name, mode="r", use_consolidated=False)
-    done = np.asarray(group[S.DONE_VARIABLE][...])
-    return int((done == 1).sum()), int(done.size)
+    from ._verify import done_chunks
+
+    done = done_chunks(path, name)  # the marker files' listing: no read of every marker
+    return int(done.sum()), int(done.size)
 
 
 def list_sweeps(store) -> list[dict[str, Any]]:
@@ -141,6 +142,10 @@ def list_sweeps(store) -> list[dict[str, Any]]:
                 done, total = _completion(path, name)
             except (KeyError, FileNotFoundError, ValueError):
                 row["note"] = "incomplete group (creation interrupted?); rerun its spec"
+            except Exception as exc:  # damaged metadata: name it, never a traceback
+                row["note"] = (f"damaged ({type(exc).__name__}: "
+                               f"{' '.join(str(exc).split())[:120]}); rerun its spec with "
+                               "`gearatlas submit SPEC.toml --overwrite`")
             else:
                 row.update(chunks_done=done, chunks_total=total,
                            completion=done / total if total else 1.0)
@@ -316,7 +321,11 @@ def sweep_summary(store, name: str) -> dict[str, Any]:
         axes.append({"name": a, "size": int(c.size), "min": float(c.min()),
                      "max": float(c.max()), "spacing": c.attrs.get("spacing"),
                      "units": c.attrs.get("units")})
-    regime = ds["regime"].load()
+    from ._verify import read_robust
+
+    values, damaged = read_robust(path, name, "regime")
+    regime = ds["regime"].copy(data=values)
+    status_values, status_damaged = read_robust(path, name, "status")
     settings = sweep_settings(ds)
     return {
         "name": name,
@@ -332,7 +341,8 @@ def sweep_summary(store, name: str) -> dict[str, Any]:
         "chunks_missing": total - done,
         "points_total": int(regime.size),
         "regime_counts": regime_counts(regime),
-        "status_counts": status_counts(ds["status"].load()),
+        "status_counts": status_counts(ds["status"].copy(data=status_values)),
+        "damaged": [d.describe() for d in damaged + status_damaged],
         "continuation": settings["continuation"],
         "params": settings["params"],
         "integration": settings["integration"].as_dict(),

@@ -1,4 +1,4 @@
-"""The catalogs' subcommands: ``list``, ``inspect`` and ``plot``."""
+"""The catalogs' subcommands: ``list``, ``inspect``, ``verify`` and ``plot``."""
 
 from __future__ import annotations
 
@@ -50,15 +50,21 @@ def _cmd_list(args: argparse.Namespace) -> int:
         print(f"{args.store}: no sweeps yet (run `gearatlas submit SPEC.toml`)")
         return 0
     table = []
+    damaged = False
     for r in rows:
         shape = " x ".join(str(n) for n in r["shape"]) if r["shape"] else "?"
         done = (f"{r['chunks_done']}/{r['chunks_total']}" if r["chunks_total"] is not None
                 else "?")
         pct = f"{100 * r['completion']:.0f}%" if r["completion"] is not None else "?"
+        if not str(r["note"]).startswith(("complete", "incomplete")) and "missing" not in \
+                str(r["note"]):
+            damaged = True
         table.append([r["name"], str(r["model"]), " x ".join(r["axes"]), shape, done, pct,
                       str(r["created"]), r["note"]])
     print(_table(table, ["sweep", "model", "axes", "shape", "chunks", "done", "created (UTC)",
                          "note"]))
+    if damaged:
+        print(f"some sweeps cannot be read: `gearatlas verify {args.store}` lists the damage")
     return 0
 
 
@@ -79,6 +85,13 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
                                              "`gearatlas submit` on its spec to finish it")
     out += ["", f"completion: {s['chunks_done']} of {s['chunks_total']} chunks of "
             f"{' x '.join(str(c) for c in s['chunk_shape'])} points ({state})"]
+    if s["damaged"]:
+        from ._verify import REPAIR_HINT
+
+        out += ["", f"DAMAGED: {len(s['damaged'])} chunks cannot be read (their points count as "
+                "not computed below):"]
+        out += [f"  {d}" for d in s["damaged"]]
+        out += [f"  repair: {REPAIR_HINT.format(store=args.store)}"]
     total = s["points_total"]
     out += ["", "regimes:"]
     out += [f"  {k:<16}{v:>8}  {100 * v / total:5.1f}%" for k, v in s["regime_counts"].items()]
@@ -92,6 +105,33 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     out += ["", f"spec fingerprint: {s['fingerprint']}"]
     print("\n".join(out))
     return 0
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from ._store import check_store
+    from ._verify import REPAIR_HINT, verify_store
+
+    path = check_store(args.store)
+    reports = verify_store(path, args.sweep)
+    if args.sweep is None and not reports:
+        print(f"{args.store}: no sweeps")
+        return 0
+    bad = 0
+    for r in reports:
+        if r.ok:
+            print(f"{r.sweep}: ok ({r.chunks_done}/{r.chunks_total} chunks done, {r.chunks_read} "
+                  f"stored chunks read back{', crc32c checked' if r.checksummed else ''})")
+            continue
+        bad += 1
+        chunks = r.chunks_to_recompute
+        print(f"{r.sweep}: DAMAGED: {len(r.damaged)} problems in {len(chunks)} chunks "
+              f"({r.chunks_done}/{r.chunks_total} chunks done, {r.chunks_read} stored chunks "
+              "read back)")
+        for line in r.lines():
+            print(f"  {line}")
+    if bad:
+        print(f"repair: {REPAIR_HINT.format(store=args.store)}")
+    return 1 if bad else 0
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
@@ -137,6 +177,17 @@ def register(subparsers) -> None:
     p.add_argument("store", metavar="STORE", help="the zarr store directory")
     p.add_argument("--sweep", metavar="NAME", help="the sweep (optional if the store has one)")
     p.set_defaults(func=_cmd_inspect)
+
+    p = subparsers.add_parser(
+        "verify", help="read back every stored chunk; report damaged ones (exit 1 if any)",
+        description="Read every stored chunk of every variable of the sweeps of a store "
+        "(decompressing it and checking its crc32c checksum) and report the damaged ones: "
+        "undecodable or truncated chunks, and chunks marked done whose data are missing or "
+        "incomplete, with the grid ranges they cover. Exit status 0 when clean, 1 when any is "
+        "damaged. `gearatlas submit` of the sweep's spec recomputes the damaged chunks.")
+    p.add_argument("store", metavar="STORE", help="the zarr store directory")
+    p.add_argument("--sweep", metavar="NAME", help="only this sweep")
+    p.set_defaults(func=_cmd_verify)
 
     p = subparsers.add_parser("plot", help="draw a regime/LLE/period/separation map or a "
                               "bifurcation diagram of a sweep",

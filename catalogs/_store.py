@@ -329,6 +329,15 @@ def _attr_value(v: Any) -> Any:
     return v
 
 
+def _compressors() -> tuple:
+    """The bytes-to-bytes codecs of every stored array: zstd (zarr's default), then a crc32c
+    checksum of the compressed chunk, so that a flipped byte is found on reading (stores written
+    before it was added have zstd alone and stay readable)."""
+    from zarr.codecs import Crc32cCodec, ZstdCodec
+
+    return (ZstdCodec(level=0), Crc32cCodec())
+
+
 def _template(name, axes, spacing, chunks, model, params, integration, thresholds,
               continuation, spec_text, fingerprint):
     dims = tuple(axes)
@@ -344,20 +353,23 @@ def _template(name, axes, spacing, chunks, model, params, integration, threshold
         if d == "state":
             attrs["state_components"] = S.state_components(model)
         coords[d] = xr.Variable((d,), np.arange(n, dtype=np.int32), attrs)
-    data_vars, encoding = {}, {}
+    data_vars = {}
+    encoding = {d: {"compressors": _compressors()} for d in coords}
     for vname, spec in S.VARIABLES.items():
         vdims = dims + ((spec.extra_dim,) if spec.extra_dim else ())
         vshape = shape + ((extra[spec.extra_dim],) if spec.extra_dim else ())
         zchunks = tuple(chunks) + ((extra[spec.extra_dim],) if spec.extra_dim else ())
         data = da.full(vshape, spec.fill_value, dtype=spec.dtype, chunks=vshape)
         data_vars[vname] = xr.Variable(vdims, data, S.variable_attrs(vname, model))
-        encoding[vname] = {"chunks": zchunks, "fill_value": spec.fill_value}
+        encoding[vname] = {"chunks": zchunks, "fill_value": spec.fill_value,
+                           "compressors": _compressors()}
     grid = S.chunk_grid(shape, chunks)
     data_vars[S.DONE_VARIABLE] = xr.Variable(
         S.CHUNK_DIMS, da.zeros(grid, dtype="int8", chunks=grid),
         {"long_name": "1 once the pipeline chunk's data are written, 0 before",
          "flag_values": [0, 1], "flag_meanings": "pending done"})
-    encoding[S.DONE_VARIABLE] = {"chunks": (1, 1), "fill_value": 0}
+    encoding[S.DONE_VARIABLE] = {"chunks": (1, 1), "fill_value": 0,
+                                 "compressors": _compressors()}
     attrs = {
         "title": f"gearatlas regime atlas sweep {name!r}",
         "Conventions": "CF-1.10",
@@ -513,7 +525,11 @@ class SweepWriter:
     def __init__(self, store, name: str):
         _, group = _open_group(store, name, "r+")
         self.name = name
-        self._targets = {vname: group[vname] for vname in S.VARIABLES}
+        # every data chunk is stored, even one equal to the fill (an all-NaN variable), so a
+        # chunk marked done must have a file for every variable; the done marker keeps zarr's
+        # default: a pending (0) marker has no file, so completion is a directory listing
+        every = {"write_empty_chunks": True}
+        self._targets = {vname: group[vname].with_config(every) for vname in S.VARIABLES}
         self._done = group[S.DONE_VARIABLE]
         self.shape = tuple(self._targets["regime"].shape)
         self.chunks = tuple(int(c) for c in group.attrs["chunk_shape"])
@@ -542,6 +558,12 @@ class SweepWriter:
             await asyncio.gather(*(targets[v].async_array.setitem(slices, a)
                                    for v, a in arrays.items()))
 
+        # Order of writes: zarr's LocalStore (3.1) writes each chunk to a temporary
+        # ``*.partial`` file and renames it into place, so every file is either its old or its
+        # new content. The done marker is written only after every variable's write returned,
+        # so a crash or an error (a full disk) at any moment leaves the chunk pending. Files
+        # are not fsynced: after a power loss, ``gearatlas verify`` (which ``submit`` runs)
+        # finds a marker whose data did not reach the disk.
         zarr_sync(write_all())  # returns once every variable's chunk object is written
         self._done[index] = 1
 
@@ -604,7 +626,13 @@ def write_chunk(store, name: str, chunk_index: tuple[int, int], result) -> None:
 
 
 def completed_chunks(store, name: str) -> set[tuple[int, int]]:
-    """The (row, col) indices of the chunks of sweep ``name`` whose data are written."""
-    _, group = _open_group(store, name, "r")
-    done = np.asarray(group[S.DONE_VARIABLE][...])
-    return {(int(i), int(j)) for i, j in np.argwhere(done == 1)}
+    """The (row, col) indices of the chunks of sweep ``name`` whose data are written.
+
+    Read from the listing of the ``chunk_done`` marker files (see
+    :func:`catalogs.done_chunks`), so it costs the same whatever the grid size; whether
+    those chunks read back intact is :func:`catalogs.verify_sweep`'s job.
+    """
+    from ._verify import done_chunks
+
+    path, _ = _open_group(store, name, "r")
+    return {(int(i), int(j)) for i, j in np.argwhere(done_chunks(path, name))}

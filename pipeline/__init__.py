@@ -8,9 +8,9 @@ Examples
 >>> summary = run_sweep(load_spec("examples/demo.toml"))  # doctest: +SKIP
 """
 
-from .plan import Chunk, plan_chunks
+from .plan import Chunk, iter_chunks, plan_chunks
 from .run import SweepSummary, run_sweep
 from .spec import Axis, SweepSpec, load_spec, parse_spec
 
-__all__ = ["SweepSpec", "load_spec", "parse_spec", "plan_chunks", "run_sweep", "Axis", "Chunk",
-           "SweepSummary"]
+__all__ = ["SweepSpec", "load_spec", "parse_spec", "plan_chunks", "iter_chunks", "run_sweep",
+           "Axis", "Chunk", "SweepSummary"]

@@ -26,6 +26,10 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--max-in-flight", type=int, metavar="N",
                    help="chunks submitted but not yet stored (default 2 x worker threads)")
+    p.add_argument("--no-verify", action="store_true",
+                   help="trust the stored chunks' done markers instead of reading every stored "
+                   "chunk back first (a faster resume of a huge store; damaged chunks are then "
+                   "not repaired)")
 
 
 def _run(spec, args: argparse.Namespace) -> int:
@@ -34,7 +38,7 @@ def _run(spec, args: argparse.Namespace) -> int:
     try:
         summary = run_sweep(spec, workers=args.workers, scheduler=args.scheduler,
                             overwrite=args.overwrite, progress=not args.no_progress,
-                            max_in_flight=args.max_in_flight)
+                            max_in_flight=args.max_in_flight, verify=not args.no_verify)
     except KeyboardInterrupt:
         print(f"gearatlas: interrupted; the chunks already stored in {spec.store} are kept: "
               "run the same command again to compute the rest", file=sys.stderr)
@@ -66,15 +70,38 @@ def _cmd_status(args: argparse.Namespace) -> int:
     if not rows:
         print(f"{args.store}: no sweeps")
         return 0
+    damaged = 0
     for row in rows:
         name = row["name"]
+        if row["chunks_total"] is None:  # the sweep cannot be read: list_sweeps says why
+            damaged += 1
+            print(f"{name}: cannot be read: {row['note']}")
+            continue
         done, total = int(row["chunks_done"]), int(row["chunks_total"])
-        counts = catalogs.regime_counts(catalogs.open_sweep(args.store, name))
+        try:
+            regime, found = catalogs.read_robust(args.store, name, "regime")
+        except Exception as exc:  # e.g. its metadata is damaged
+            damaged += 1
+            print(f"{name}: regime cannot be read ({type(exc).__name__}: "
+                  f"{' '.join(str(exc).split())[:160]}); rerun its spec with `gearatlas submit "
+                  "SPEC.toml --overwrite`")
+            continue
+        counts = catalogs.regime_counts(
+            catalogs.open_sweep(args.store, name)["regime"].copy(data=regime))
         shown = ", ".join(f"{k} {int(counts.get(k, 0))}" for k in REGIMES)
         missing = int(counts.get("not_computed", 0))
         state = "complete" if done == total else f"{total - done} chunks missing"
         print(f"{name}: {done}/{total} chunks ({state}); regimes: {shown}; "
               f"not computed: {missing} points")
+        if found:
+            damaged += 1
+            print(f"  DAMAGED: {len(found)} regime chunks cannot be read (counted as not "
+                  "computed):")
+            for d in found:
+                print(f"  {d.describe()}")
+    if damaged:
+        print(f"repair: {catalogs.REPAIR_HINT.format(store=args.store)}")
+        return 1
     return 0
 
 
@@ -119,7 +146,11 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("submit", help="compute a sweep (only the chunks not yet stored)",
                               description="Compute the sweep of a TOML spec into its zarr store: "
                               "resumes an interrupted sweep, refuses a different spec under an "
-                              "existing name unless --overwrite.")
+                              "existing name unless --overwrite. Before computing it reads back "
+                              "every stored chunk (as `gearatlas verify` does) and recomputes the "
+                              "damaged ones (undecodable, checksum mismatch, marked done but "
+                              "incomplete) with the missing ones, so the result equals a clean "
+                              "run; --no-verify skips that check.")
     p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec")
     _add_run_options(p)
     p.set_defaults(func=_cmd_submit)

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
 from .spec import SweepSpec
 
-__all__ = ["Chunk", "plan_chunks", "task_key"]
+__all__ = ["Chunk", "plan_chunks", "iter_chunks", "chunk_at", "task_key"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,8 +56,36 @@ def task_key(spec: SweepSpec, index: tuple[int, int]) -> str:
     return f"gearatlas-{spec.name}-{spec.fingerprint[:10]}-{index[0]}-{index[1]}"
 
 
+def chunk_at(spec: SweepSpec, index: tuple[int, int], arrays=None) -> Chunk:
+    """Chunk ``index`` of ``spec``'s grid (``arrays``: the two axis arrays, if already made)."""
+    (n0, n1), (c0, c1) = spec.shape, spec.chunks
+    a0, a1 = arrays if arrays is not None else (spec.axes[0].array, spec.axes[1].array)
+    i, j = index
+    s0 = slice(i * c0, min((i + 1) * c0, n0))
+    s1 = slice(j * c1, min((j + 1) * c1, n1))
+    return Chunk((i, j), (s0, s1), (a0[s0].copy(), a1[s1].copy()), spec.axis_names,
+                 task_key(spec, (i, j)))
+
+
+def iter_chunks(spec: SweepSpec, skip=None) -> Iterator[Chunk]:
+    """The chunks of ``spec``'s grid, row-major, made one at a time as they are consumed.
+
+    ``skip``: a boolean chunk-grid array (or a set of indices) of chunks to leave out (those
+    already stored). Nothing of size grid points is ever built, so planning a grid of any size
+    costs memory only for the chunks in flight.
+    """
+    g0, g1 = spec.chunk_grid
+    arrays = (spec.axes[0].array, spec.axes[1].array)
+    for i in range(g0):
+        for j in range(g1):
+            if skip is not None and (skip[i, j] if isinstance(skip, np.ndarray)
+                                     else (i, j) in skip):
+                continue
+            yield chunk_at(spec, (i, j), arrays)
+
+
 def plan_chunks(spec: SweepSpec) -> list[Chunk]:
-    """All chunks of ``spec``'s grid, row-major.
+    """All chunks of ``spec``'s grid, row-major (``list(iter_chunks(spec))``).
 
     Chunk (i, j) covers grid rows ``i*c0 : min((i+1)*c0, n0)`` and columns
     ``j*c1 : min((j+1)*c1, n1)`` for chunk shape ``spec.chunks = (c0, c1)`` and grid shape
@@ -64,13 +93,4 @@ def plan_chunks(spec: SweepSpec) -> list[Chunk]:
     once and match the store's zarr chunks, so no two tasks ever write the same zarr chunk.
     Under continuation the chunk spans the whole ``mesh_frequency`` axis (the spec ensures it).
     """
-    (n0, n1), (c0, c1) = spec.shape, spec.chunks
-    a0, a1 = spec.axes[0].array, spec.axes[1].array
-    out = []
-    for i in range(-(-n0 // c0)):
-        s0 = slice(i * c0, min((i + 1) * c0, n0))
-        for j in range(-(-n1 // c1)):
-            s1 = slice(j * c1, min((j + 1) * c1, n1))
-            out.append(Chunk((i, j), (s0, s1), (a0[s0].copy(), a1[s1].copy()), spec.axis_names,
-                             task_key(spec, (i, j))))
-    return out
+    return list(iter_chunks(spec))

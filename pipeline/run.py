@@ -8,6 +8,7 @@ shared filesystem.
 
 from __future__ import annotations
 
+import errno
 import os
 import sys
 import time
@@ -19,15 +20,24 @@ import numpy as np
 
 from workers import REGIMES, InputError
 
-from .plan import Chunk, plan_chunks
+from .plan import Chunk, iter_chunks
 from .spec import SweepSpec, load_spec
 
-__all__ = ["run_sweep", "SweepSummary", "local_cluster", "CLUSTER_CONFIG", "TASK_RETRIES"]
+__all__ = ["run_sweep", "SweepSummary", "StoreWriteError", "local_cluster", "CLUSTER_CONFIG",
+           "TASK_RETRIES"]
 
 #: Retries of a chunk task whose worker raised (a lost worker is rescheduled by the scheduler).
 TASK_RETRIES = 3
 #: How long to keep trying to reach a ``--scheduler`` (it may still be starting).
 CONNECT_TIMEOUT = "20s"
+
+
+class StoreWriteError(RuntimeError):
+    """Writing a chunk to the store failed (a full disk, a read-only or vanished directory).
+
+    The run stops; the chunk is left pending (its done marker is written only after its data)
+    and every chunk stored before it is kept, so rerunning the same command resumes.
+    """
 
 
 @dataclass
@@ -41,8 +51,11 @@ class SweepSummary:
     shape : (int, int)
         Grid shape.
     chunks_total, chunks_before, chunks_submitted, chunks_written : int
-        Chunks of the sweep; already stored when the run started; submitted and written by this
-        run.
+        Chunks of the sweep; already stored (and intact) when the run started; submitted and
+        written by this run.
+    chunks_repaired : int
+        Chunks found damaged by the verification at the start (undecodable, or marked done but
+        incomplete), marked pending and so recomputed by this run.
     points_computed : int
         Grid points computed by this run.
     regime_counts : dict
@@ -60,6 +73,7 @@ class SweepSummary:
     chunks_before: int
     chunks_submitted: int = 0
     chunks_written: int = 0
+    chunks_repaired: int = 0
     points_computed: int = 0
     regime_counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(REGIMES, 0))
     seconds: float = 0.0
@@ -81,6 +95,9 @@ class SweepSummary:
             head = (f"sweep {self.name!r}: computed {self.chunks_written} chunks "
                     f"({self.points_computed} points) in {self.seconds:.1f} s "
                     f"({rate:.0f} points/s); regimes: {counts or 'none'}")
+            if self.chunks_repaired:
+                head += (f"\nrepaired: {self.chunks_repaired} damaged chunks were found and "
+                         "recomputed")
         return "\n".join([
             head,
             f"atlas: {self.store} (group {self.name!r}, {n0} x {n1} points, "
@@ -150,7 +167,7 @@ def _count_regimes(regime: np.ndarray) -> np.ndarray:
 
 def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None,
               scheduler: str | None = None, overwrite: bool = False, progress: bool = True,
-              max_in_flight: int | None = None, report: bool = True,
+              max_in_flight: int | None = None, report: bool = True, verify: bool = True,
               _after_write: Callable[[Chunk, SweepSummary], None] | None = None) -> SweepSummary:
     """Compute every chunk of ``spec`` not yet in its store, writing each as it arrives.
 
@@ -173,6 +190,11 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
         and worker memory whatever the grid size.
     report : bool
         Print :meth:`SweepSummary.message` (where the atlas is, how to open it) at the end.
+    verify : bool
+        Before computing, read back every stored chunk (``catalogs.verify_sweep``) and recompute
+        the damaged ones (undecodable, checksum mismatch, marked done but incomplete) along
+        with the missing ones (default). False trusts the done markers (a faster resume of a
+        huge store; ``--no-verify``).
 
     Other Parameters
     ----------------
@@ -187,11 +209,15 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
     Notes
     -----
     The sweep's lock (``catalogs.sweep_lock``) is held for the whole run, so a second submission
-    of the same sweep into the same store is refused. Resume: ``catalogs.completed_chunks``
-    lists the chunks already stored; only the others are submitted (a finished sweep submits
-    nothing and starts no cluster). Each task has an explicit key, ``retries=3`` and
-    ``pure=False``; a worker lost mid-task has its task rescheduled by the scheduler. Killing
-    the client loses at most the chunks in flight.
+    of the same sweep into the same store is refused. Resume: ``catalogs.done_chunks`` lists
+    the chunks already stored (a directory listing, nothing per point); with ``verify`` the
+    damaged ones are marked pending (``catalogs.repair_sweep``); only the others are submitted
+    (a finished, intact sweep submits nothing and starts no cluster). Chunks are planned lazily
+    as they are submitted (``pipeline.iter_chunks``). Each task has an explicit key,
+    ``retries=3`` and ``pure=False``; a worker lost mid-task has its task rescheduled by the
+    scheduler. Killing the client loses at most the chunks in flight. An ``OSError`` while
+    writing (``ENOSPC``: a full disk) raises :class:`StoreWriteError` with a one-line message;
+    that chunk stays pending.
     """
     import catalogs
 
@@ -220,12 +246,25 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
                 model=spec.model, params=spec.resolved_params, integration=spec.integration,
                 thresholds=spec.thresholds, continuation=spec.continuation,
                 spec_text=spec.text, fingerprint=spec.fingerprint, overwrite=overwrite)
-            chunks = plan_chunks(spec)
-            done = catalogs.completed_chunks(spec.store, spec.name)
-            todo = [c for c in chunks if c.index not in done]
+            done = catalogs.done_chunks(spec.store, spec.name)  # chunk grid, not points
+            repaired = 0
+            if verify:
+                found = catalogs.verify_sweep(spec.store, spec.name)
+                if found.unrepairable:
+                    raise InputError(f"sweep {spec.name!r} in {spec.store!r}: "
+                                     f"{found.unrepairable[0].describe()}")
+                bad = catalogs.repair_sweep(spec.store, spec.name, found,
+                                            axes={a.name: a.array for a in spec.axes})
+                repaired = int(sum(bool(done[ij]) for ij in bad))
+                done[:] = False  # the markers that read back as done, less the damaged chunks
+                for ij in found.done - bad:
+                    done[ij] = True
+            total = done.size
+            n_todo = total - int(done.sum())
             summary = SweepSummary(store=spec.store, name=spec.name, shape=spec.shape,
-                                   chunks_total=len(chunks), chunks_before=len(chunks) - len(todo))
-            if todo:
+                                   chunks_total=total, chunks_before=total - n_todo,
+                                   chunks_repaired=repaired)
+            if n_todo:
                 if client is None:
                     cluster = local_cluster(workers or 2)
                     from distributed import Client
@@ -233,8 +272,9 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
                     client = Client(cluster)
                 summary.scheduler = client.scheduler.address
                 writer = catalogs.open_writer(spec.store, spec.name)
-                _stream(client, spec, todo, writer, summary, progress=progress,
-                        max_in_flight=max_in_flight, after_write=_after_write)
+                _stream(client, spec, iter_chunks(spec, skip=done), _points(spec, ~done),
+                        writer, summary, progress=progress, max_in_flight=max_in_flight,
+                        after_write=_after_write)
     finally:
         if client is not None:
             client.close()
@@ -246,9 +286,32 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
     return summary
 
 
-def _stream(client, spec: SweepSpec, todo: list[Chunk], writer, summary: SweepSummary, *,
+def _points(spec: SweepSpec, which: np.ndarray) -> int:
+    """Grid points in the chunks where the chunk-grid mask ``which`` is true."""
+    (n0, n1), (c0, c1) = spec.shape, spec.chunks
+    rows = np.minimum(c0, n0 - c0 * np.arange(which.shape[0]))
+    cols = np.minimum(c1, n1 - c1 * np.arange(which.shape[1]))
+    return int(rows @ which.astype(np.int64) @ cols)
+
+
+def _write_error(spec: SweepSpec, chunk: Chunk, summary: SweepSummary,
+                 exc: OSError) -> StoreWriteError:
+    what = exc.strerror or str(exc)
+    code = errno.errorcode.get(exc.errno, "") if exc.errno else ""
+    hint = {errno.ENOSPC: "free disk space", errno.EDQUOT: "free space within your quota",
+            errno.EROFS: "make the store writable", errno.EACCES: "make the store writable"}
+    kept = summary.chunks_before + summary.chunks_written
+    return StoreWriteError(
+        f"cannot write chunk {chunk.index} of sweep {spec.name!r} to {spec.store}: {what}"
+        f"{f' ({code})' if code else ''}; the run stopped, that chunk is left pending and the "
+        f"{kept} chunks already stored are kept: {hint.get(exc.errno, 'fix the store')} and "
+        "rerun the same command")
+
+
+def _stream(client, spec: SweepSpec, todo, todo_points: int, writer, summary: SweepSummary, *,
             progress: bool, max_in_flight: int | None, after_write) -> None:
-    """Submit ``todo`` keeping at most ``max_in_flight`` chunks pending; write each as it lands.
+    """Submit ``todo`` (an iterator of chunks, consumed as they are submitted) keeping at most
+    ``max_in_flight`` chunks pending; write each as it lands.
 
     Without an explicit bound it is twice the worker threads the scheduler knows about, read
     again after every result, so workers that join later (an autoscaling or batch cluster) are
@@ -287,7 +350,7 @@ def _stream(client, spec: SweepSpec, todo: list[Chunk], writer, summary: SweepSu
             submit(chunk, chunk.key)
 
     counts = np.zeros(len(REGIMES), dtype=np.int64)
-    bar = tqdm(total=spec.size, initial=spec.size - sum(c.size for c in todo), unit="pt",
+    bar = tqdm(total=spec.size, initial=spec.size - todo_points, unit="pt",
                desc=spec.name, file=sys.stderr, disable=not progress, dynamic_ncols=True,
                smoothing=0.05)
     try:
@@ -312,7 +375,10 @@ def _stream(client, spec: SweepSpec, todo: list[Chunk], writer, summary: SweepSu
                     f"retries: {type(exc).__name__}: {exc}; the chunks already stored are "
                     "kept, rerun the same command to resume") from exc
             future.release()
-            writer.write(chunk.index, result)
+            try:
+                writer.write(chunk.index, result)
+            except OSError as exc:  # a full disk, a read-only or removed store directory
+                raise _write_error(spec, chunk, summary, exc) from exc
             counts += _count_regimes(result.regime)
             del result
             summary.chunks_written += 1
