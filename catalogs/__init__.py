@@ -33,6 +33,7 @@ from ._plots import (
 from ._schema import NOT_COMPUTED, NOT_COMPUTED_LABEL, SCHEMA_VERSION, VARIABLES
 from ._store import (
     SweepWriter,
+    bytes_per_point,
     completed_chunks,
     create_sweep,
     open_writer,
@@ -61,6 +62,7 @@ __all__ = [
     "SweepWriter",
     "completed_chunks",
     "sweep_lock",
+    "bytes_per_point",
     "verify_sweep",
     "REPAIR_HINT",
     "verify_store",

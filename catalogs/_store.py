@@ -29,7 +29,7 @@ from workers import InputError
 from . import _schema as S
 
 __all__ = ["create_sweep", "open_writer", "SweepWriter", "write_chunk", "completed_chunks",
-           "sweep_lock"]
+           "sweep_lock", "bytes_per_point"]
 
 
 # --------------------------------------------------------------------------- store checks
@@ -327,6 +327,13 @@ def _attr_value(v: Any) -> Any:
     if isinstance(v, np.generic):
         return v.item()
     return v
+
+
+def bytes_per_point(model: str, integration: workers.Integration) -> int:
+    """Uncompressed bytes that one grid point takes in the arrays of a sweep."""
+    extra = S.extra_dim_sizes(model, integration)
+    return sum(np.dtype(v.dtype).itemsize * (extra[v.extra_dim] if v.extra_dim else 1)
+               for v in S.VARIABLES.values())
 
 
 def _compressors() -> tuple:

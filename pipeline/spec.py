@@ -53,7 +53,8 @@ from workers import (
     split_settings,
 )
 
-__all__ = ["Axis", "SweepSpec", "load_spec", "parse_spec", "DEFAULT_CHUNK", "INITIAL_POLICIES"]
+__all__ = ["Axis", "SweepSpec", "load_spec", "parse_spec", "DEFAULT_CHUNK", "INITIAL_POLICIES",
+           "MAX_AXIS_POINTS", "MAX_GRID_POINTS", "MAX_CHUNKS", "MAX_STORE_BYTES"]
 
 #: Default points per chunk along an axis (the whole axis when it is shorter).
 DEFAULT_CHUNK = 16
@@ -70,6 +71,17 @@ _SPEC_FORMAT = 1  # bump when the canonical content below changes meaning
 # Validate every grid combination (e.g. a contact ratio set by two swept geometry parameters)
 # up to this many points; beyond it, each axis value against the other axis' ends.
 _FULL_CHECK_POINTS = 65536
+
+#: Size limits of one sweep, checked before any axis array is built or anything is written.
+#: An axis is held in memory as its values (and stored whole as a coordinate that xarray loads
+#: as an index), and validated value by value: at most 1e5 values (0.8 MB; ~3 s to validate).
+MAX_AXIS_POINTS = 100_000
+#: Grid points of one sweep: 1e8 (a 1e4 x 1e4 grid; ~330 core-hours at the default settings).
+MAX_GRID_POINTS = 100_000_000
+#: Pipeline chunks (= zarr chunks per variable, one file each, and one dask task each).
+MAX_CHUNKS = 1_000_000
+#: Raw (uncompressed) bytes the sweep's arrays would hold: 1 TiB (zstd stores about 60 % of it).
+MAX_STORE_BYTES = 2**40
 
 
 def _is_number(value: Any) -> bool:
@@ -105,6 +117,10 @@ class Axis:
         if self.spacing not in SPACINGS + ("list",):
             raise InputError(f"axis {self.name!r}: spacing={self.spacing!r} is not allowed; use "
                              "'linear', 'log' or give values = [...]")
+        if len(self.values) > MAX_AXIS_POINTS:
+            raise InputError(f"axis {self.name!r} has {len(self.values)} values, more than the "
+                             f"limit of {MAX_AXIS_POINTS} points per axis; use fewer points or "
+                             "split the range into several sweeps")
         vals = tuple(self.values)
         if not vals:
             raise InputError(f"axis {self.name!r} is empty; give num >= 1 or at least one value")
@@ -168,6 +184,10 @@ class Axis:
             raise InputError(f"{where}: num=0 makes an empty axis; give num >= 1")
         if num < 1:
             raise InputError(f"{where}: num={num!r} must be >= 1; give the number of points")
+        if num > MAX_AXIS_POINTS:
+            raise InputError(f"{where}: num={num!r} is more than the limit of "
+                             f"{MAX_AXIS_POINTS} points per axis; use fewer points or split "
+                             "the range into several sweeps")
         if spacing not in SPACINGS:
             raise InputError(f"{where}: spacing={spacing!r} is not allowed; use 'linear' or "
                              "'log'")
@@ -334,6 +354,12 @@ class SweepSpec:
             if ax.name in params:
                 raise InputError(f"parameter {ax.name!r} is both fixed in [sweep.params] "
                                  f"({params[ax.name]!r}) and swept in [sweep.axes]; remove one")
+        n0, n1 = len(axes[0]), len(axes[1])
+        if n0 * n1 > MAX_GRID_POINTS:
+            raise InputError(f"[sweep.axes]: the grid {axes[0].name} x {axes[1].name} = {n0} x "
+                             f"{n1} = {n0 * n1:.3g} points is more than the limit of "
+                             f"{MAX_GRID_POINTS:.0e} points per sweep; use fewer points or "
+                             "split it into several sweeps")
         self._check_values(axes, params)
         set_(self, "axes", axes)
         set_(self, "params", {k: resolved[k] for k in params})
@@ -350,6 +376,7 @@ class SweepSpec:
                              f"which is not an axis (axes: {axes[0].name}, {axes[1].name}); "
                              f"sweep {CONTINUATION_AXIS} or use initial = 'fixed'")
         set_(self, "chunks", self._build_chunks(self.chunks, axes, cont))
+        self._check_size()
         set_(self, "store", _check_store(self.store))
         if self.text is None:
             set_(self, "text", self.to_toml())
@@ -406,6 +433,24 @@ class SweepSpec:
                     raise InputError(f"[sweep.axes] {ax.name}: value {v!r} is invalid: {msg}")
             raise InputError(f"[sweep.axes] point {a.name}={x!r}, {b.name}={y!r} is invalid: "
                              f"{msg}")
+
+    def _check_size(self) -> None:
+        """Refuse a sweep with too many chunks or whose arrays would exceed MAX_STORE_BYTES."""
+        from catalogs import bytes_per_point
+
+        g0, g1 = self.chunk_grid
+        if g0 * g1 > MAX_CHUNKS:
+            raise InputError(f"[sweep.chunks] {self.axes[0].name}={self.chunks[0]}, "
+                             f"{self.axes[1].name}={self.chunks[1]} make {g0} x {g1} = "
+                             f"{g0 * g1} chunks, more than the limit of {MAX_CHUNKS} chunks per "
+                             "sweep; use larger chunks")
+        raw = bytes_per_point(self.model, self.integration) * self.size
+        if raw > MAX_STORE_BYTES:
+            raise InputError(f"the sweep would store {raw / 1e12:.3g} TB uncompressed "
+                             f"({self.size} points x {raw // self.size} bytes), more than the "
+                             f"limit of {MAX_STORE_BYTES / 1e12:.3g} TB ({MAX_STORE_BYTES} "
+                             "bytes) per sweep; use fewer points or fewer sample_periods, or "
+                             "split it into several sweeps")
 
     @staticmethod
     def _build_chunks(chunks: Any, axes: tuple[Axis, Axis], cont: bool) -> tuple[int, int]:
