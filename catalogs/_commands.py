@@ -72,7 +72,17 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     from ._atlas import sweep_summary
 
     name = _pick_sweep(args.store, args.sweep)
-    s = sweep_summary(args.store, name)
+    try:
+        s = sweep_summary(args.store, name)
+    except InputError:
+        raise
+    except Exception as exc:  # damage the summary cannot read around (a coordinate, metadata)
+        from ._verify import REPAIR_HINT
+
+        print(f"sweep {name!r} in {args.store} cannot be read: {type(exc).__name__}: "
+              f"{' '.join(str(exc).split())[:160]}")
+        print(f"repair: {REPAIR_HINT.format(store=args.store)}")
+        return 1
     axes = _table([[a["name"], str(a["size"]), _fmt(a["min"]), _fmt(a["max"]),
                     str(a["spacing"]), str(a["units"])] for a in s["axes"]],
                   ["name", "size", "min", "max", "spacing", "units"])

@@ -497,8 +497,14 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
         if existing is not None:
             same = (existing.get("spec_fingerprint") == fingerprint
                     and existing.get("schema_version") == S.SCHEMA_VERSION)
-            if same and _complete(path, name):
-                return
+            if same:
+                broken = [v for v in ds.variables
+                          if not _is_array(os.path.join(path, name, str(v)))]
+                if not broken:
+                    return
+                if len(broken) < len(ds.variables):
+                    _recreate_arrays(path, name, ds, encoding, broken, existing)
+                    return
             if not same and not overwrite:
                 raise InputError(
                     f"sweep {name!r} already exists in store {path!r} with a different spec "
@@ -510,6 +516,25 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
         ds.to_zarr(path, group=name, mode="w", compute=False, zarr_format=3,
                    consolidated=False, encoding=encoding)
         _reconsolidate(path)
+
+
+def _recreate_arrays(path: str, name: str, ds: xr.Dataset, encoding: dict,
+                     broken: list, attrs: dict) -> None:
+    """Create the arrays of sweep ``name`` whose metadata are missing or unreadable (a creation
+    that was interrupted, a damaged ``zarr.json``), from the same spec's template, keeping every
+    other array and every stored chunk: a chunk file under a recreated array reads again (or is
+    found damaged by the verification and recomputed)."""
+    for v in broken:
+        meta = os.path.join(path, name, str(v), "zarr.json")
+        if os.path.exists(meta):
+            os.unlink(meta)  # regenerated identically below (same fingerprint, same template)
+    sub = ds.drop_vars([v for v in ds.data_vars if v not in broken])
+    sub.attrs = dict(attrs)  # the group's own attributes (its creation time) stay as they were
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sub.to_zarr(path, group=name, mode="a", compute=False, zarr_format=3,
+                    consolidated=False, encoding={v: encoding[v] for v in broken
+                                                  if v in encoding})
 
 
 # --------------------------------------------------------------------------- writing

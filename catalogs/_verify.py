@@ -29,7 +29,7 @@ from . import _schema as S
 from ._store import check_schema, check_store, sweep_group_attrs, sweep_names
 
 __all__ = ["Damage", "VerifyReport", "verify_sweep", "verify_store", "repair_sweep",
-           "done_chunks", "read_robust", "REPAIR_HINT"]
+           "done_chunks", "read_robust", "counts_robust", "REPAIR_HINT"]
 
 #: What the messages tell the user to run to repair a sweep.
 REPAIR_HINT = ("`gearatlas submit SPEC.toml --store {store}` recomputes the damaged chunks "
@@ -228,8 +228,8 @@ def verify_sweep(store, name: str) -> VerifyReport:
             return group[v]
         except Exception as exc:
             report.damaged.append(Damage(name, v, None, (), f"metadata unreadable or missing "
-                                         f"({_error_text(exc)}); rerun its spec with "
-                                         "`gearatlas submit SPEC.toml --overwrite`"))
+                                         f"({_error_text(exc)}); `gearatlas submit` of its "
+                                         "spec recreates it and keeps the other arrays"))
             return None
 
     axes_names = list(attrs.get("axes", ()))
@@ -251,6 +251,9 @@ def verify_sweep(store, name: str) -> VerifyReport:
     done_arr = open_array(S.DONE_VARIABLE)
     regime = open_array("regime")
     if done_arr is None or regime is None or len(axes) != 2 or len(chunks) != 2:
+        for v in S.VARIABLES:  # name every array whose metadata are damaged, then stop
+            if v != "regime":
+                open_array(v)
         return report
     shape = tuple(regime.shape[:2])
     grid = S.chunk_grid(shape, chunks)
@@ -343,6 +346,32 @@ def repair_sweep(store, name: str, report: VerifyReport,
     return bad
 
 
+def counts_robust(store, name: str, variable: str = "regime") -> tuple[dict, list[Damage]]:
+    """:func:`catalogs.regime_counts` (or status counts) of a sweep read with
+    :func:`read_robust`: damaged chunks count as not computed and are returned as damage.
+    Needs neither the coordinates nor xarray, so a damaged coordinate does not stop it."""
+    import xarray as xr
+
+    from ._atlas import _counts
+
+    path = check_store(store)
+    values, damaged = read_robust(path, name, variable)
+    group = zarr.open_group(path, path=name, mode="r", use_consolidated=False)
+    da = xr.DataArray(values, name=variable, attrs=dict(group[variable].attrs))
+    # chunks marked done that hold not-computed points (their data never landed)
+    chunks = tuple(int(c) for c in group.attrs["chunk_shape"])
+    unreadable = {d.chunk for d in damaged}
+    missing = values == S.NOT_COMPUTED
+    for i, j in np.argwhere(done_chunks(path, name)):
+        region = S.chunk_slices(values.shape, chunks, (int(i), int(j)))
+        n = int(missing[region].sum())
+        if n and (int(i), int(j)) not in unreadable:
+            damaged.append(Damage(name, variable, (int(i), int(j)), (),
+                                  f"incomplete ({n} of {missing[region].size} points not "
+                                  "computed in a chunk marked done)"))
+    return _counts(da), damaged
+
+
 def read_robust(store, name: str, variable: str) -> tuple[np.ndarray, list[Damage]]:
     """The whole of ``variable`` of sweep ``name``, with any chunk that cannot be decoded read
     as the fill (and listed as damage) instead of raising. For ``status`` and ``inspect``."""
@@ -356,7 +385,12 @@ def read_robust(store, name: str, variable: str) -> tuple[np.ndarray, list[Damag
         pass
     chunks = tuple(int(c) for c in attrs["chunk_shape"])
     shape = tuple(arr.shape[:2])
-    axes = [(a, np.asarray(group[a][...])) for a in attrs["axes"]]
+    axes = []
+    for a, n in zip(attrs["axes"], shape, strict=True):
+        try:
+            axes.append((a, np.asarray(group[a][...])))
+        except Exception:  # a damaged coordinate: the ranges show indices, values NaN
+            axes.append((a, np.full(n, np.nan)))
     out = np.full(arr.shape, arr.fill_value, dtype=arr.dtype)
     damaged = []
     grid = S.chunk_grid(shape, chunks)

@@ -79,15 +79,13 @@ def _cmd_status(args: argparse.Namespace) -> int:
             continue
         done, total = int(row["chunks_done"]), int(row["chunks_total"])
         try:
-            regime, found = catalogs.read_robust(args.store, name, "regime")
+            counts, found = catalogs.counts_robust(args.store, name, "regime")
         except Exception as exc:  # e.g. its metadata is damaged
             damaged += 1
             print(f"{name}: regime cannot be read ({type(exc).__name__}: "
                   f"{' '.join(str(exc).split())[:160]}); rerun its spec with `gearatlas submit "
                   "SPEC.toml --overwrite`")
             continue
-        counts = catalogs.regime_counts(
-            catalogs.open_sweep(args.store, name)["regime"].copy(data=regime))
         shown = ", ".join(f"{k} {int(counts.get(k, 0))}" for k in REGIMES)
         missing = int(counts.get("not_computed", 0))
         state = "complete" if done == total else f"{total - done} chunks missing"
@@ -95,8 +93,8 @@ def _cmd_status(args: argparse.Namespace) -> int:
               f"not computed: {missing} points")
         if found:
             damaged += 1
-            print(f"  DAMAGED: {len(found)} regime chunks cannot be read (counted as not "
-                  "computed):")
+            print(f"  DAMAGED: {len(found)} regime chunks cannot be read or are incomplete "
+                  "(their points count as not computed):")
             for d in found:
                 print(f"  {d.describe()}")
     if damaged:

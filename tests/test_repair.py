@@ -80,7 +80,8 @@ def test_damage_is_reported_by_every_command_and_submit_repairs_it(cluster, refe
     # the reading commands name the damage, no traceback
     rc, out, err = run(["status", str(store)], capsys)
     assert rc == 1 and "Traceback" not in out + err
-    assert "DAMAGED: 1 regime chunks cannot be read" in out and "chunk (0, 1)" in out
+    assert "DAMAGED: 1 regime chunks cannot be read or are incomplete" in out
+    assert "chunk (0, 1)" in out
     assert "gearatlas submit SPEC.toml --store" in out
     rc, out, err = run(["inspect", str(store)], capsys)
     assert rc == 0 and "DAMAGED: 1 chunks cannot be read" in out and "Traceback" not in err
@@ -124,11 +125,36 @@ def test_done_but_incomplete_and_damaged_coordinate_are_repaired(cluster, refere
     assert problems[("mesh_frequency", None)].startswith("unreadable")
     assert report.chunks_to_recompute == {(3, 1)}
     assert run(["verify", str(store), "--sweep", "r"], capsys)[0] == 1
+    for argv in (["status", str(store)], ["inspect", str(store)], ["list", str(store)]):
+        rc, out, err = run(argv, capsys)
+        assert "Traceback" not in out + err and err == "", (argv, err)
+        if argv[0] != "list":
+            assert rc == 1 and "gearatlas submit SPEC.toml --store" in out, (argv, out)
     summary = run_sweep(spec, scheduler=cluster.scheduler_address, progress=False, report=False)
     assert summary.chunks_repaired == 1 and summary.chunks_submitted == 8 - 2
     assert_equal_values(sweep_grid.stored(store, "r"), reference)
     np.testing.assert_array_equal(zarr.open_array(store, path="r/mesh_frequency")[...],
                                   sweep_grid.FREQS)
+    assert catalogs.verify_sweep(store, "r").ok
+
+
+def test_damaged_array_metadata_is_recreated_keeping_the_stored_chunks(cluster, reference,
+                                                                       tmp_path, capsys):
+    store, spec, path = make(tmp_path)
+    run_sweep(spec, scheduler=cluster.scheduler_address, progress=False, report=False)
+    created = catalogs.open_sweep(store, "r").attrs["created"]
+    for var in ("lle", "chunk_done", "load"):
+        with open(os.path.join(store, "r", var, "zarr.json"), "w") as fh:
+            fh.write('{"trunc')
+    rc, out, _ = run(["verify", str(store)], capsys)
+    assert rc == 1 and "variable 'lle': metadata unreadable or missing" in out
+    rc, out, err = run(["inspect", str(store)], capsys)
+    assert rc == 1 and "cannot be read" in out and "Traceback" not in out + err
+    # only the metadata are rewritten: every chunk was intact, nothing is recomputed
+    summary = run_sweep(spec, scheduler=cluster.scheduler_address, progress=False, report=False)
+    assert summary.chunks_submitted == 0 and summary.complete
+    assert catalogs.open_sweep(store, "r").attrs["created"] == created
+    assert_equal_values(sweep_grid.stored(store, "r"), reference)
     assert catalogs.verify_sweep(store, "r").ok
 
 
