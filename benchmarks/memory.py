@@ -19,6 +19,12 @@ growth is that (bounded) log.
 
 Run from the repository root: ``python benchmarks/memory.py [--with-1e6]`` (about a minute;
 four with the 1e6 grid).
+
+``--planning`` measures instead (into ``memory_planning.md``) what issue 13 asks of big grids:
+for grids of 1e4, 1e6 and 1e8 points (up to the 1e4 x 1e4 limit), each in a fresh process,
+the time from building the spec to the first chunks stored and the client's peak RSS over it
+(spec validation, store creation, lazy chunk planning, the first PLANNING_CHUNKS chunks
+computed and written). Planning and first chunks only: the sweep is stopped there.
 """
 
 from __future__ import annotations
@@ -41,6 +47,11 @@ GRIDS = ((20, 50), (100, 100), (200, 500))
 MILLION = (1000, 1000)  # with --with-1e6
 CHUNKS = (20, 50)
 SMOKE_GRIDS = ((10, 10), (20, 20))
+#: --planning: grids up to the 1e8-point limit, default 16 x 16 chunks, stopped after the first
+#: PLANNING_CHUNKS chunks are stored.
+PLANNING_GRIDS = ((100, 100), (1000, 1000), (10_000, 10_000))
+SMOKE_PLANNING_GRIDS = ((32, 32), (64, 64))
+PLANNING_CHUNKS = 4
 SMOKE_CHUNKS = (10, 10)
 #: dask keeps its last ``distributed.admin.low-level-log-length`` (default 1000) batches of
 #: client -> scheduler messages, task arguments included, for debugging; the last run sets it to
@@ -126,6 +137,101 @@ def run_case(shape: tuple[int, int], chunks: tuple[int, int], result: Path) -> N
     result.write_text(json.dumps(doc), encoding="utf-8")
 
 
+def run_planning_case(shape: tuple[int, int], result: Path) -> None:
+    """``--planning``: one grid, in this fresh process, until its first chunks are stored."""
+    import psutil
+    from distributed import Client
+
+    import catalogs  # noqa: F401
+    from pipeline import SweepSpec, run_sweep
+    from pipeline.run import local_cluster
+
+    tmp = tempfile.mkdtemp(prefix="gearatlas-plan-")
+    try:
+        warm_worker("sdof")
+        with local_cluster(2) as cluster, Client(cluster) as client:
+            client.wait_for_workers(2)
+            client.run(warm_worker, "sdof")
+            marks = {}
+
+            class Stop(Exception):
+                pass
+
+            def stop(chunk, summary):
+                marks.setdefault("first", time.perf_counter() - t0)
+                if summary.chunks_written >= PLANNING_CHUNKS:
+                    marks.update(last=time.perf_counter() - t0, total=summary.chunks_total,
+                                 submitted=summary.chunks_submitted)
+                    raise Stop
+
+            with PeakRSS() as client_rss:
+                t0 = time.perf_counter()
+                spec = SweepSpec(
+                    name="planning", model="sdof", store=os.path.join(tmp, "atlas.zarr"),
+                    integration=TINY,
+                    axes={"load": {"start": 0.02, "stop": 0.5, "num": shape[0]},
+                          "mesh_frequency": {"start": 0.3, "stop": 2.5, "num": shape[1]}})
+                marks["spec"] = time.perf_counter() - t0
+                try:
+                    s = run_sweep(spec, scheduler=cluster.scheduler_address, progress=False,
+                                  report=False, _after_write=stop)
+                    marks.update(last=time.perf_counter() - t0, total=s.chunks_total,
+                                 submitted=s.chunks_submitted)  # fewer chunks than that
+                except Stop:
+                    pass
+        doc = {"shape": list(shape), "points": shape[0] * shape[1], **marks,
+               "client": {"before": client_rss.baseline, "peak": client_rss.peak,
+                          "after": psutil.Process().memory_info().rss}}
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    result.write_text(json.dumps(doc), encoding="utf-8")
+
+
+def planning(args, started: float) -> int:
+    """``--planning``: the table of time to first chunks and client RSS vs grid size."""
+    busy = wait_quiet(args.wait_quiet) if args.wait_quiet > 0 else None
+    cases = []
+    tmp = Path(tempfile.mkdtemp(prefix="gearatlas-plan-"))
+    try:
+        with ForeignCPU() as foreign:
+            for shape in SMOKE_PLANNING_GRIDS if args.smoke else PLANNING_GRIDS:
+                out = tmp / f"{shape[0]}x{shape[1]}.json"
+                subprocess.run([sys.executable, os.path.abspath(__file__), "--planning-case",
+                                f"{shape[0]}x{shape[1]}", "--result", str(out)], check=True,
+                               stdout=subprocess.DEVNULL)
+                cases.append(json.loads(out.read_text(encoding="utf-8")))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    rows = [[f"{c['shape'][0]} x {c['shape'][1]}", c["points"], c["total"], c["spec"],
+             c["first"], c["last"], c["client"]["before"] / MiB, c["client"]["peak"] / MiB,
+             (c["client"]["peak"] - c["client"]["before"]) / MiB] for c in cases]
+    table = md_table(["grid", "points", "chunks", "spec built (s)", "first chunk stored (s)",
+                      f"{PLANNING_CHUNKS} chunks stored (s)", "client RSS before (MiB)",
+                      "client peak (MiB)", "client growth (MiB)"], rows)
+    grow = (cases[-1]["client"]["peak"] - cases[0]["client"]["peak"]) / MiB
+    verdict = (f"From {cases[0]['points']} to {cases[-1]['points']} points the client's peak RSS "
+               f"over planning and the first {PLANNING_CHUNKS} chunks changes by {grow:+.1f} "
+               f"MiB, and the first chunk is stored {cases[-1]['first']:.1f} s after the spec "
+               "starts being built: chunks are planned lazily as they are submitted, completion "
+               "is a listing of the done markers, nothing of the grid's size is built.")
+    notes = ["planning and first chunks only: each sweep is stopped (by run_sweep's test hook) "
+             f"once {PLANNING_CHUNKS} chunks are stored; nothing is said here about a whole "
+             "1e8-point sweep (~1e8 x 12 ms of kernel at the default settings)",
+             "model sdof, settings " + ", ".join(f"{k}={v}" for k, v in TINY.items()) +
+             ", default 16 x 16 chunks",
+             "each grid in a fresh process with its own 2-worker loopback cluster (the client "
+             "process hosts the scheduler); times from the start of building the SweepSpec "
+             "(cluster already up); 'before' = RSS just before, 'peak' = max of 10 ms samples"]
+    if busy is not None:
+        notes.append(f"CPUs {100 * busy:.0f} % busy just before the start")
+    write_results(args.out, "memory_planning",
+                  title="Memory: planning and first chunks of big grids",
+                  sections=[("Time to first chunks and client RSS", table + "\n\n" + verdict)],
+                  notes=notes, figures={"cases": cases, "client_peak_growth_mib": grow},
+                  started=started, foreign=foreign.as_dict(), smoke=args.smoke)
+    return 0
+
+
 def raw_bytes_per_point() -> int:
     """Uncompressed bytes per stored sdof point at the TINY settings (from the schema)."""
     import numpy as np
@@ -156,6 +262,10 @@ def main(argv=None) -> int:
     p.add_argument("--case", type=_pair, metavar="ROWSxCOLS", help=argparse_hidden())
     p.add_argument("--chunks", type=_pair, metavar="ROWSxCOLS", help=argparse_hidden())
     p.add_argument("--result", type=Path, help=argparse_hidden())
+    p.add_argument("--planning-case", type=_pair, help=argparse_hidden())
+    p.add_argument("--planning", action="store_true",
+                   help="instead: time to the first chunks and client RSS of grids up to 1e8 "
+                   "points (planning and first chunks only; into memory_planning.md)")
     p.add_argument("--with-1e6", dest="million", action="store_true",
                    help="also a 1000 x 1000 grid, with and without dask's message log cut "
                         f"to {SHORT_LOG} (about 3 more minutes)")
@@ -163,7 +273,12 @@ def main(argv=None) -> int:
     if args.case is not None:  # the child process of one grid
         run_case(args.case, args.chunks, args.result)
         return 0
+    if args.planning_case is not None:
+        run_planning_case(args.planning_case, args.result)
+        return 0
     started = time.time()
+    if args.planning:
+        return planning(args, started)
     busy = wait_quiet(args.wait_quiet) if args.wait_quiet > 0 else None
     grids, chunks = (SMOKE_GRIDS, SMOKE_CHUNKS) if args.smoke else (GRIDS, CHUNKS)
     cases = []
