@@ -146,6 +146,9 @@ class Axis:
     @classmethod
     def from_table(cls, name: str, table: Any) -> Axis:
         """Build from ``{start, stop, num, spacing}``, ``{values = [...]}`` or a plain list."""
+        if not isinstance(name, str) or not name.isidentifier():
+            raise InputError(f"[sweep.axes]: {name!r} is not a parameter name; name two "
+                             "parameters, e.g. support_stiffness and mesh_frequency")
         where = f"[sweep.axes] {name}"
         if isinstance(table, (list, tuple, np.ndarray)):
             table = {"values": list(table)}
@@ -389,7 +392,11 @@ class SweepSpec:
     @staticmethod
     def _build_axes(axes: Any) -> tuple[Axis, Axis]:
         if isinstance(axes, Mapping):
-            built = [Axis.from_table(str(k), v) for k, v in axes.items()]
+            for k in axes:
+                if not isinstance(k, str) or not k.isidentifier():
+                    raise InputError(f"[sweep.axes]: {k!r} is not a parameter name; name two "
+                                     "parameters, e.g. support_stiffness and mesh_frequency")
+            built = [Axis.from_table(k, v) for k, v in axes.items()]
         elif isinstance(axes, (list, tuple)) and all(isinstance(a, Axis) for a in axes):
             built = list(axes)
         else:

@@ -147,7 +147,7 @@ def test_mutated_specs_validate_or_raise_one_line_input_error(body):
             spec = parse_spec(body)
         except InputError as exc:
             msg = str(exc)
-            assert msg and "\n" not in msg and "\r" not in msg, repr(msg)
+            assert msg and len(msg.splitlines()) == 1, repr(msg)
         else:
             assert isinstance(spec, SweepSpec) and spec.size >= 1
         assert os.listdir(d) == []  # validation writes nothing
