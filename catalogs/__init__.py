@@ -2,7 +2,8 @@
 opening and listing sweeps in xarray, decoding the CF regime flags, and the plots.
 
 Writing (used by ``pipeline``): :func:`create_sweep`, :func:`open_writer`, :func:`write_chunk`,
-:func:`completed_chunks`, :func:`sweep_lock`. Reading: :func:`open_sweep`, :func:`open_atlas`,
+:func:`completed_chunks`, :func:`sweep_lock`. Checking and repair: :func:`verify_sweep`,
+:func:`verify_store`, :func:`repair_sweep`. Reading: :func:`open_sweep`, :func:`open_atlas`,
 :func:`list_sweeps`, :func:`sweep_summary` and the regime helpers. Plots return the
 :class:`matplotlib.figure.Figure` and write PNG, SVG or PDF when given a path.
 """
@@ -32,11 +33,23 @@ from ._plots import (
 from ._schema import NOT_COMPUTED, NOT_COMPUTED_LABEL, SCHEMA_VERSION, VARIABLES
 from ._store import (
     SweepWriter,
+    bytes_per_point,
     completed_chunks,
     create_sweep,
     open_writer,
     sweep_lock,
     write_chunk,
+)
+from ._verify import (
+    REPAIR_HINT,
+    Damage,
+    VerifyReport,
+    counts_robust,
+    done_chunks,
+    read_robust,
+    repair_sweep,
+    verify_store,
+    verify_sweep,
 )
 
 __all__ = [
@@ -50,6 +63,16 @@ __all__ = [
     "SweepWriter",
     "completed_chunks",
     "sweep_lock",
+    "bytes_per_point",
+    "verify_sweep",
+    "REPAIR_HINT",
+    "verify_store",
+    "repair_sweep",
+    "done_chunks",
+    "read_robust",
+    "counts_robust",
+    "Damage",
+    "VerifyReport",
     "open_sweep",
     "open_atlas",
     "list_sweeps",

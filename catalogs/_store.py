@@ -29,7 +29,7 @@ from workers import InputError
 from . import _schema as S
 
 __all__ = ["create_sweep", "open_writer", "SweepWriter", "write_chunk", "completed_chunks",
-           "sweep_lock"]
+           "sweep_lock", "bytes_per_point"]
 
 
 # --------------------------------------------------------------------------- store checks
@@ -329,6 +329,22 @@ def _attr_value(v: Any) -> Any:
     return v
 
 
+def bytes_per_point(model: str, integration: workers.Integration) -> int:
+    """Uncompressed bytes that one grid point takes in the arrays of a sweep."""
+    extra = S.extra_dim_sizes(model, integration)
+    return sum(np.dtype(v.dtype).itemsize * (extra[v.extra_dim] if v.extra_dim else 1)
+               for v in S.VARIABLES.values())
+
+
+def _compressors() -> tuple:
+    """The bytes-to-bytes codecs of every stored array: zstd (zarr's default), then a crc32c
+    checksum of the compressed chunk, so that a flipped byte is found on reading (stores written
+    before it was added have zstd alone and stay readable)."""
+    from zarr.codecs import Crc32cCodec, ZstdCodec
+
+    return (ZstdCodec(level=0), Crc32cCodec())
+
+
 def _template(name, axes, spacing, chunks, model, params, integration, thresholds,
               continuation, spec_text, fingerprint):
     dims = tuple(axes)
@@ -342,20 +358,23 @@ def _template(name, axes, spacing, chunks, model, params, integration, threshold
         if d == "state":
             attrs["state_components"] = S.state_components(model)
         coords[d] = xr.Variable((d,), np.arange(n, dtype=np.int32), attrs)
-    data_vars, encoding = {}, {}
+    data_vars = {}
+    encoding = {d: {"compressors": _compressors()} for d in coords}
     for vname, spec in S.VARIABLES.items():
         vdims = dims + ((spec.extra_dim,) if spec.extra_dim else ())
         vshape = shape + ((extra[spec.extra_dim],) if spec.extra_dim else ())
         zchunks = tuple(chunks) + ((extra[spec.extra_dim],) if spec.extra_dim else ())
         data = da.full(vshape, spec.fill_value, dtype=spec.dtype, chunks=vshape)
         data_vars[vname] = xr.Variable(vdims, data, S.variable_attrs(vname, model))
-        encoding[vname] = {"chunks": zchunks, "fill_value": spec.fill_value}
+        encoding[vname] = {"chunks": zchunks, "fill_value": spec.fill_value,
+                           "compressors": _compressors()}
     grid = S.chunk_grid(shape, chunks)
     data_vars[S.DONE_VARIABLE] = xr.Variable(
         S.CHUNK_DIMS, da.zeros(grid, dtype="int8", chunks=grid),
         {"long_name": "1 once the pipeline chunk's data are written, 0 before",
          "flag_values": [0, 1], "flag_meanings": "pending done"})
-    encoding[S.DONE_VARIABLE] = {"chunks": (1, 1), "fill_value": 0}
+    encoding[S.DONE_VARIABLE] = {"chunks": (1, 1), "fill_value": 0,
+                                 "compressors": _compressors()}
     attrs = {
         "title": f"gearatlas regime atlas sweep {name!r}",
         "Conventions": "CF-1.10",
@@ -476,8 +495,14 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
         if existing is not None:
             same = (existing.get("spec_fingerprint") == fingerprint
                     and existing.get("schema_version") == S.SCHEMA_VERSION)
-            if same and _complete(path, name):
-                return
+            if same:
+                broken = [v for v in ds.variables
+                          if not _is_array(os.path.join(path, name, str(v)))]
+                if not broken:
+                    return
+                if len(broken) < len(ds.variables):
+                    _recreate_arrays(path, name, ds, encoding, broken, existing)
+                    return
             if not same and not overwrite:
                 raise InputError(
                     f"sweep {name!r} already exists in store {path!r} with a different spec "
@@ -489,6 +514,25 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
         ds.to_zarr(path, group=name, mode="w", compute=False, zarr_format=3,
                    consolidated=False, encoding=encoding)
         _reconsolidate(path)
+
+
+def _recreate_arrays(path: str, name: str, ds: xr.Dataset, encoding: dict,
+                     broken: list, attrs: dict) -> None:
+    """Create the arrays of sweep ``name`` whose metadata are missing or unreadable (a creation
+    that was interrupted, a damaged ``zarr.json``), from the same spec's template, keeping every
+    other array and every stored chunk: a chunk file under a recreated array reads again (or is
+    found damaged by the verification and recomputed)."""
+    for v in broken:
+        meta = os.path.join(path, name, str(v), "zarr.json")
+        if os.path.exists(meta):
+            os.unlink(meta)  # regenerated identically below (same fingerprint, same template)
+    sub = ds.drop_vars([v for v in ds.data_vars if v not in broken])
+    sub.attrs = dict(attrs)  # the group's own attributes (its creation time) stay as they were
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sub.to_zarr(path, group=name, mode="a", compute=False, zarr_format=3,
+                    consolidated=False, encoding={v: encoding[v] for v in broken
+                                                  if v in encoding})
 
 
 # --------------------------------------------------------------------------- writing
@@ -511,7 +555,11 @@ class SweepWriter:
     def __init__(self, store, name: str):
         _, group = _open_group(store, name, "r+")
         self.name = name
-        self._targets = {vname: group[vname] for vname in S.VARIABLES}
+        # every data chunk is stored, even one equal to the fill (an all-NaN variable), so a
+        # chunk marked done must have a file for every variable; the done marker keeps zarr's
+        # default: a pending (0) marker has no file, so completion is a directory listing
+        every = {"write_empty_chunks": True}
+        self._targets = {vname: group[vname].with_config(every) for vname in S.VARIABLES}
         self._done = group[S.DONE_VARIABLE]
         self.shape = tuple(self._targets["regime"].shape)
         self.chunks = tuple(int(c) for c in group.attrs["chunk_shape"])
@@ -540,6 +588,12 @@ class SweepWriter:
             await asyncio.gather(*(targets[v].async_array.setitem(slices, a)
                                    for v, a in arrays.items()))
 
+        # Order of writes: zarr's LocalStore (3.1) writes each chunk to a temporary
+        # ``*.partial`` file and renames it into place, so every file is either its old or its
+        # new content. The done marker is written only after every variable's write returned,
+        # so a crash or an error (a full disk) at any moment leaves the chunk pending. Files
+        # are not fsynced: after a power loss, ``gearatlas verify`` (which ``submit`` runs)
+        # finds a marker whose data did not reach the disk.
         zarr_sync(write_all())  # returns once every variable's chunk object is written
         self._done[index] = 1
 
@@ -602,7 +656,13 @@ def write_chunk(store, name: str, chunk_index: tuple[int, int], result) -> None:
 
 
 def completed_chunks(store, name: str) -> set[tuple[int, int]]:
-    """The (row, col) indices of the chunks of sweep ``name`` whose data are written."""
-    _, group = _open_group(store, name, "r")
-    done = np.asarray(group[S.DONE_VARIABLE][...])
-    return {(int(i), int(j)) for i, j in np.argwhere(done == 1)}
+    """The (row, col) indices of the chunks of sweep ``name`` whose data are written.
+
+    Read from the listing of the ``chunk_done`` marker files (see
+    :func:`catalogs.done_chunks`), so it costs the same whatever the grid size; whether
+    those chunks read back intact is :func:`catalogs.verify_sweep`'s job.
+    """
+    from ._verify import done_chunks
+
+    path, _ = _open_group(store, name, "r")
+    return {(int(i), int(j)) for i, j in np.argwhere(done_chunks(path, name))}
