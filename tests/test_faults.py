@@ -25,9 +25,10 @@ from pipeline.cli import main
 from pipeline.run import local_cluster
 
 # Heavier than the other tests' settings so that a chunk takes long enough (~20-70 ms) for a
-# kill to land while work is in flight; still ~0.6 s of kernel time for the whole grid.
+# kill to land while work is in flight; still ~0.6 s of kernel time for the whole grid. The
+# transient is fixed (no adaptive stop, one window) so that every chunk takes that long.
 SLOW = dict(steps_per_period=64, transient_periods=1000, sample_periods=64, max_period=8,
-            spectrum_samples_per_period=16)
+            spectrum_samples_per_period=16, adaptive_transient=False, converge=False)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 

@@ -26,7 +26,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 HERE = os.path.dirname(os.path.abspath(__file__))
 # ~90 ms a point (most of it transient), so a kill often lands while chunks are computing
 SOAK = dict(steps_per_period=16, transient_periods=150_000, sample_periods=64, max_period=8,
-            spectrum_samples_per_period=16)
+            spectrum_samples_per_period=16, adaptive_transient=False, converge=False)
 CHUNKS = (1, 1)  # 128 chunks of one point
 IN_FLIGHT = 2
 FAULTS = ["client"] * 6 + ["worker"] * 6
