@@ -21,9 +21,12 @@ from ._atlas import (
     sweep_settings,
     sweep_summary,
 )
+from ._hysteresis import coexistence, continued_axis, hysteresis_intervals, jump_counts, jumps
 from ._plots import (
     REGIME_COLORS,
     plot_bifurcation,
+    plot_hysteresis,
+    plot_jumps,
     plot_lle_map,
     plot_period_map,
     plot_point,
@@ -75,6 +78,13 @@ __all__ = [
     "VerifyReport",
     "open_sweep",
     "open_atlas",
+    "continued_axis",
+    "jumps",
+    "jump_counts",
+    "coexistence",
+    "hysteresis_intervals",
+    "plot_hysteresis",
+    "plot_jumps",
     "list_sweeps",
     "sweep_summary",
     "sweep_settings",

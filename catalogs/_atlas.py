@@ -85,7 +85,7 @@ def _user_view(ds: xr.Dataset) -> xr.Dataset:
       netCDF-safe encoding (:func:`catalogs._schema.dataset_attrs`).
     """
     model = ds.attrs.get("model")
-    names = [v for v in S.VARIABLES if v in ds.data_vars]
+    names = [v for v in S.sweep_variables(S.sweep_direction(ds.attrs)) if v in ds.data_vars]
     ds = ds[names + [v for v in ds.data_vars if v not in names and v != S.DONE_VARIABLE]]
     for v in names:
         stored = ds[v].attrs
@@ -105,6 +105,10 @@ def _user_view(ds: xr.Dataset) -> xr.Dataset:
     for dim in ("poincare", "line"):
         if dim in ds.coords:
             ds[dim].attrs = {"long_name": S.EXTRA_DIMS[dim][0], "units": "1"}
+    if S.DIRECTION_DIM in ds.dims:
+        ds = ds.assign_coords({S.DIRECTION_DIM: (S.DIRECTION_DIM,
+                                                 np.array(S.DIRECTION_VALUES, dtype=str),
+                                                 {"long_name": "sweep direction"})})
     if "state" in ds.dims and model in workers.MODELS:
         components = list(workers.state_names(model))
         if len(components) == ds.sizes["state"]:
@@ -422,6 +426,8 @@ def sweep_summary(store, name: str) -> dict[str, Any]:
         "status_counts": status_counts(ds["status"].copy(data=status_values)),
         "damaged": [d.describe() for d in damaged + status_damaged],
         "continuation": settings["continuation"],
+        "continuation_axis": ds.attrs.get("continuation_axis"),
+        "direction": ds.attrs.get("direction"),
         "params": settings["params"],
         "integration": settings["integration"].as_dict(),
         "thresholds": settings["thresholds"].as_dict(),

@@ -8,7 +8,8 @@ from workers import InputError
 
 __all__ = ["register", "PLOT_KINDS"]
 
-PLOT_KINDS = ("regime-map", "lle-map", "period-map", "separation-map", "bifurcation")
+PLOT_KINDS = ("regime-map", "lle-map", "period-map", "separation-map", "bifurcation",
+              "hysteresis", "jumps")
 
 
 def _fmt(value) -> str:
@@ -112,7 +113,9 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     if computed:
         out += [f"  labels not ok: {not_ok} of {computed} computed points "
                 f"({100 * not_ok / computed:.1f}%): a longer run may change them"]
-    out += ["", f"continuation along the frequency axis: {'yes' if s['continuation'] else 'no'}",
+    out += _hysteresis_lines(args.store, name) if s["continuation"] else []
+    out += ["", "continuation: " + (f"yes, along {s.get('continuation_axis') or 'mesh_frequency'}"
+                                    if s["continuation"] else "no"),
             "", "fixed parameters:"]
     out += [f"  {k} = {_fmt(v)}" for k, v in s["params"].items()]
     out += ["", "integration:"] + [f"  {k} = {_fmt(v)}" for k, v in s["integration"].items()]
@@ -149,6 +152,33 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return 1 if bad else 0
 
 
+def _hysteresis_lines(store, name) -> list[str]:
+    """inspect's lines on a continuation sweep's jumps and coexistence (read lazily)."""
+    import numpy as np
+
+    from ._atlas import open_sweep
+    from ._hysteresis import coexistence, continued_axis, jump_counts
+
+    ds = open_sweep(store, name)
+    axis = continued_axis(ds)
+    counts = jump_counts(ds)
+    out = ["", f"jumps along {axis} (threshold {counts.attrs['jump_threshold']:g}; "
+               "`gearatlas plot jumps`):"]
+    dirs = counts["direction"].values.tolist() if "direction" in counts.dims else \
+        [str(ds.attrs.get("direction", "up"))]
+    for d in dirs:
+        c = counts.sel(direction=d) if "direction" in counts.dims else counts
+        values = np.asarray(c.values)
+        out.append(f"  {d} sweep: {int(values.sum())} jumps, {int((values > 0).sum())} of "
+                   f"{values.size} rows with a jump")
+    if "direction" in ds.dims:
+        flag = coexistence(ds)
+        n = int(flag.sum())
+        out.append(f"coexisting attractors (up and down differ): {n} points "
+                   "(`gearatlas plot hysteresis`)")
+    return out
+
+
 def _cmd_plot(args: argparse.Namespace) -> int:
     from . import _plots
     from ._atlas import open_sweep
@@ -165,10 +195,15 @@ def _cmd_plot(args: argparse.Namespace) -> int:
         "period-map": _plots.plot_period_map,
         "separation-map": _plots.plot_separation_map,
     }
-    if args.kind == "bifurcation":
-        _plots.plot_bifurcation(ds, at=args.at or None, path=path)
+    if args.kind in ("hysteresis", "jumps"):
+        {"hysteresis": _plots.plot_hysteresis, "jumps": _plots.plot_jumps}[args.kind](ds, path)
     else:
-        draw[args.kind](ds, path)
+        # a sweep run both ways draws one direction (--direction, default up)
+        ds = _plots._one_direction(ds, args.direction)
+        if args.kind == "bifurcation":
+            _plots.plot_bifurcation(ds, at=args.at or None, path=path)
+        else:
+            draw[args.kind](ds, path)
     print(f"figure written to {path}")
     return 0
 
@@ -215,4 +250,7 @@ def register(subparsers) -> None:
     p.add_argument("--at", type=_float, nargs="+", action="extend", metavar="VALUE",
                    help="bifurcation: values of the held (non-frequency) axis, one panel each "
                    "(nearest grid line; default first, middle and last)")
+    p.add_argument("--direction", choices=("up", "down"), default="up",
+                   help="which sweep of a direction = 'both' sweep the maps and bifurcation "
+                   "diagrams draw (default up)")
     p.set_defaults(func=_cmd_plot)

@@ -565,3 +565,97 @@ def plot_point(result, path=None, *, periods: int = 20) -> Figure:
     fig.suptitle(f"{result.model}, mesh_frequency {omega:g}: {result.regime} ({period}, {lle}; "
                  f"status {result.status})")
     return _finish(fig, path)
+
+
+# --------------------------------------------------------------------------- hysteresis
+def _one_direction(ds: xr.Dataset, direction: str = "up") -> xr.Dataset:
+    """The sweep seen along one direction (the maps draw one direction of a two-way sweep)."""
+    if S.DIRECTION_DIM in ds.dims:
+        if direction not in ds[S.DIRECTION_DIM].values:
+            raise InputError(f"direction={direction!r} is not a direction of this sweep; use "
+                             f"{' or '.join(map(repr, ds[S.DIRECTION_DIM].values.tolist()))}")
+        return ds.sel({S.DIRECTION_DIM: direction})
+    return ds
+
+
+def plot_hysteresis(ds: xr.Dataset, path=None) -> Figure:
+    """Where up and down sweeps coexist on different attractors, with the jumps of each sweep.
+
+    Cells: coexisting (up and down differ) in orange, single attractor in light grey, not
+    computed in white; markers: jump-up (triangle up) and jump-down (triangle down) positions
+    of the up sweep (filled) and of the down sweep (open). Needs ``direction = "both"``.
+    """
+    from ._hysteresis import coexistence, continued_axis, jumps
+
+    _check_sweep(ds)
+    path = _check_path(path)
+    along = continued_axis(ds)
+    flag = coexistence(ds)
+    x, y = _axes_names(ds)
+    if along not in (x, y):
+        raise InputError(f"continued axis {along!r} is not an axis of the sweep")
+    grid = np.asarray(flag.transpose(y, x).values, dtype=float)
+    regime = _grid(_one_direction(ds), "regime", x, y)
+    grid[regime < 0] = np.nan
+    fig = Figure(figsize=(8.0, 4.8), layout="constrained")
+    ax = fig.add_subplot()
+    cmap = ListedColormap(["0.9", "tab:orange"])
+    ax.pcolormesh(_edges(ds[x]), _edges(ds[y]), np.ma.masked_invalid(grid), cmap=cmap,
+                  vmin=-0.5, vmax=1.5)
+    _setup_grid_axes(ax, ds, x, y)
+    flags = jumps(ds)
+    xv, yv = np.meshgrid(ds[x].values, ds[y].values)
+    handles = [Patch(facecolor="tab:orange", label="coexisting"),
+               Patch(facecolor="0.9", label="single attractor")]
+    for d, face in (("up", "k"), ("down", "none")):
+        j = np.asarray(flags.sel({S.DIRECTION_DIM: d}).transpose(y, x).values)
+        for code, marker, what in ((1, "^", "jump up"), (2, "v", "jump down")):
+            m = j == code
+            if m.any():
+                h = ax.scatter(xv[m], yv[m], marker=marker, s=18, facecolors=face,
+                               edgecolors="k", linewidths=0.7, label=f"{what}, {d} sweep")
+                handles.append(h)
+    _legend(ax, handles)
+    n = int(np.nansum(grid))
+    ax.set_title(_title(ds, f"coexistence ({n} points)", regime))
+    return _finish(fig, path)
+
+
+def plot_jumps(ds: xr.Dataset, path=None) -> Figure:
+    """Jumps per row against the other axis (left) and where they are along the continued
+    axis (right), for each sweep direction."""
+    from ._hysteresis import continued_axis, jump_counts, jumps
+
+    _check_sweep(ds)
+    path = _check_path(path)
+    along = continued_axis(ds)
+    other = next(a for a in S.axis_names(ds.attrs) if a != along)
+    flags = jumps(ds)
+    counts = jump_counts(ds)
+    fig = Figure(figsize=(10.0, 4.2), layout="constrained")
+    left, right = fig.subplots(1, 2)
+    dirs = (ds[S.DIRECTION_DIM].values.tolist() if S.DIRECTION_DIM in ds.dims
+            else [str(ds.attrs.get("direction", "up"))])
+    ov = ds[other].values
+    for d, color in zip(dirs, ("tab:blue", "tab:red"), strict=False):
+        c = counts.sel({S.DIRECTION_DIM: d}) if S.DIRECTION_DIM in counts.dims else counts
+        f = flags.sel({S.DIRECTION_DIM: d}) if S.DIRECTION_DIM in flags.dims else flags
+        left.plot(ov, np.asarray(c.values), "o-", color=color, ms=3, label=f"{d} sweep")
+        j = np.asarray(f.transpose(other, along).values)
+        ii, kk = np.nonzero(j)
+        right.scatter(ds[along].values[kk], ov[ii], s=14, color=color,
+                      marker="o" if d == "up" else "x", label=f"{d} sweep")
+    for ax in (left, right):
+        if _is_log(ds[other]):
+            ax.set_yscale("log") if ax is right else ax.set_xscale("log")
+    left.set_xlabel(_label(ds[other]))
+    left.set_ylabel("jumps per row")
+    left.yaxis.get_major_locator().set_params(integer=True)
+    right.set_xlabel(_label(ds[along]))
+    right.set_ylabel(_label(ds[other]))
+    right.set_xlim(float(ds[along].min()), float(ds[along].max()))
+    left.legend(fontsize="small")
+    right.legend(fontsize="small")
+    fig.suptitle(f"jumps of sweep {ds.attrs.get('sweep', '?')!r} "
+                 f"(threshold {float(flags.attrs['jump_threshold']):g})")
+    return _finish(fig, path)

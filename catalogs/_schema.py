@@ -122,6 +122,46 @@ VARIABLES: dict[str, VariableSpec] = {
     ]
 }
 
+#: Variables of a continuation sweep with a ``direction`` (``workers.run_continuation``): the
+#: jump flags of each sweep direction and, with both directions, the coexistence flag.
+JUMP_FLAGS = {"flag_values": [0, 1, 2], "flag_meanings": "none jump_up jump_down"}
+COEXISTENCE_FLAGS = {"flag_values": [0, 1], "flag_meanings": "single coexisting"}
+DERIVED_VARIABLES: dict[str, VariableSpec] = {
+    v.name: v
+    for v in [
+        _V("jump", "int8", None, "jump of the continued branch",
+           "CF flag variable: marked at the first point after a jump in the direction of "
+           "travel, where the DTE rms or the mean Poincare DTE changed by more than the "
+           "threshold jump_threshold from the previous point; -1 = not computed yet"),
+        _V("coexistence", "int8", None, "coexisting attractors",
+           "CF flag variable: 1 where the up and down sweeps ended on different attractors "
+           "(regime, period, or DTE rms / mean Poincare DTE apart by more than "
+           "coexistence_tolerance); -1 = not computed yet"),
+    ]
+}
+#: The dimension of a sweep run both ways: 'up' then 'down', right after the two grid dims.
+DIRECTION_DIM = "direction"
+DIRECTION_VALUES = ("up", "down")
+
+
+def sweep_variables(direction: str | None) -> dict[str, tuple[VariableSpec, bool]]:
+    """The stored variables of a sweep with ``direction`` (None: no direction given), each
+    with whether it has the ``direction`` dimension (only when ``direction = 'both'``)."""
+    both = direction == "both"
+    out = {n: (v, both) for n, v in VARIABLES.items()}
+    if direction is not None:
+        out["jump"] = (DERIVED_VARIABLES["jump"], both)
+    if both:
+        out["coexistence"] = (DERIVED_VARIABLES["coexistence"], False)
+    return out
+
+
+def sweep_direction(attrs: dict) -> str | None:
+    """The ``direction`` of a sweep from its attributes (None for sweeps without one)."""
+    value = attrs.get("direction")
+    return str(value) if value else None
+
+
 #: Variables in half-backlash units (X = DTE / b): dimensionless, units "1", scaled by b.
 HALF_BACKLASH_SCALED = frozenset(n for n, v in VARIABLES.items() if _X in v.description)
 
@@ -195,7 +235,9 @@ SWEEP_ATTRIBUTES = {
     "axes": "the two axis parameter names in dimension order, space-separated",
     "chunk_shape": "points per pipeline chunk along each axis (two integers)",
     "continuation": "1 if each point started from its predecessor's final state along "
-                    "mesh_frequency, 0 if from the model's x0, v0",
+                    "the continued axis, 0 if from the model's x0, v0",
+    "continuation_axis": "the continued axis (continuation sweeps; mesh_frequency where absent)",
+    "direction": "the spec's direction, 'up', 'down' or 'both' (only when the spec gives one)",
     "param_<name>": "every fixed (not swept) model parameter value, resolved (defaults "
                     "included); list parameters as numeric arrays",
     "integration_<name>": "every workers.Integration field (booleans as 0/1)",
@@ -236,12 +278,13 @@ _FLAG_COMMENT = ("-1 marks a point not computed yet; it is the zarr fill_value b
 def variable_attrs(name: str, model: str) -> dict:
     """The attributes of variable ``name`` (as stored, and as :func:`catalogs.open_sweep` shows
     them). CF flag values have the variable's own dtype, as CF asks."""
-    spec = VARIABLES[name]
+    spec = VARIABLES.get(name) or DERIVED_VARIABLES[name]
     attrs = {"long_name": spec.long_name, "description": spec.description}
     if spec.units is not None:
         attrs["units"] = spec.units
-    if name in ("regime", "status"):
-        flags = REGIME_FLAGS if name == "regime" else STATUS_FLAGS
+    if name in ("regime", "status", "jump", "coexistence"):
+        flags = {"regime": REGIME_FLAGS, "status": STATUS_FLAGS, "jump": JUMP_FLAGS,
+                 "coexistence": COEXISTENCE_FLAGS}[name]
         attrs["flag_values"] = np.array(flags["flag_values"], dtype=spec.dtype)
         attrs["flag_meanings"] = flags["flag_meanings"]
         attrs["comment"] = _FLAG_COMMENT

@@ -346,7 +346,7 @@ def _compressors() -> tuple:
 
 
 def _template(name, axes, spacing, chunks, model, params, integration, thresholds,
-              continuation, spec_text, fingerprint):
+              continuation, spec_text, fingerprint, continuation_axis=None, direction=None):
     dims = tuple(axes)
     shape = tuple(len(v) for v in axes.values())
     extra = S.extra_dim_sizes(model, integration)
@@ -360,10 +360,12 @@ def _template(name, axes, spacing, chunks, model, params, integration, threshold
         coords[d] = xr.Variable((d,), np.arange(n, dtype=np.int32), attrs)
     data_vars = {}
     encoding = {d: {"compressors": _compressors()} for d in coords}
-    for vname, spec in S.VARIABLES.items():
-        vdims = dims + ((spec.extra_dim,) if spec.extra_dim else ())
-        vshape = shape + ((extra[spec.extra_dim],) if spec.extra_dim else ())
-        zchunks = tuple(chunks) + ((extra[spec.extra_dim],) if spec.extra_dim else ())
+    for vname, (spec, per_direction) in S.sweep_variables(direction).items():
+        lead = (S.DIRECTION_DIM,) if per_direction else ()
+        n_dir = (len(S.DIRECTION_VALUES),) if per_direction else ()
+        vdims = dims + lead + ((spec.extra_dim,) if spec.extra_dim else ())
+        vshape = shape + n_dir + ((extra[spec.extra_dim],) if spec.extra_dim else ())
+        zchunks = tuple(chunks) + n_dir + ((extra[spec.extra_dim],) if spec.extra_dim else ())
         data = da.full(vshape, spec.fill_value, dtype=spec.dtype, chunks=vshape)
         data_vars[vname] = xr.Variable(vdims, data, S.variable_attrs(vname, model))
         encoding[vname] = {"chunks": zchunks, "fill_value": spec.fill_value,
@@ -385,6 +387,10 @@ def _template(name, axes, spacing, chunks, model, params, integration, threshold
         "chunk_shape": list(chunks),
         "continuation": bool(continuation),
     }
+    if continuation_axis is not None:
+        attrs["continuation_axis"] = continuation_axis
+    if direction is not None:
+        attrs["direction"] = direction
     attrs.update({f"param_{k}": _attr_value(v) for k, v in params.items() if k not in axes})
     attrs.update({f"integration_{k}": _attr_value(v) for k, v in integration.as_dict().items()})
     attrs.update({f"threshold_{k}": _attr_value(v) for k, v in thresholds.as_dict().items()})
@@ -426,16 +432,18 @@ def _is_array(path: str) -> bool:
         return False
 
 
-def _complete(path: str, name: str) -> bool:
+def _complete(path: str, name: str, direction: str | None = None) -> bool:
     """Whether every array of the sweep group exists (its creation was not interrupted)."""
-    return all(_is_array(os.path.join(path, name, v)) for v in (*S.VARIABLES, S.DONE_VARIABLE))
+    return all(_is_array(os.path.join(path, name, v))
+               for v in (*S.sweep_variables(direction), S.DONE_VARIABLE))
 
 
 def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict[str, str],
                  chunks: tuple[int, int], model: str, params: dict,
                  integration: workers.Integration, thresholds: workers.Thresholds,
                  continuation: bool, spec_text: str, fingerprint: str,
-                 overwrite: bool = False) -> None:
+                 overwrite: bool = False, continuation_axis: str | None = None,
+                 direction: str | None = None) -> None:
     """Create sweep ``name`` in ``store``: its group, fill values and metadata, nothing computed.
 
     Parameters
@@ -460,6 +468,12 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
         The sweep spec's text and a fingerprint of everything that determines the results.
     overwrite : bool
         Delete and recreate an existing sweep of a different fingerprint.
+    continuation_axis : str, optional
+        The continued axis when it is not ``mesh_frequency`` (stored as an attribute).
+    direction : {'up', 'down', 'both'}, optional
+        A continuation sweep's direction when the spec gives one: the sweep then stores the
+        ``jump`` flags, and with 'both' every variable has a ``direction`` dim (up, down)
+        after the grid dims, and ``coexistence`` is stored.
 
     Raises
     ------
@@ -488,7 +502,8 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
     fixed = {k: v for k, v in (params or {}).items() if k not in axes}
     resolved = workers.resolve_parameters(model, fixed)
     ds, encoding = _template(name, axes, spacing, chunks, model, resolved, integration,
-                             thresholds, continuation, spec_text, fingerprint)
+                             thresholds, continuation, spec_text, fingerprint,
+                             continuation_axis, direction)
     _ensure_root(path)
     with _store_lock(path):
         existing = _root_marker(os.path.join(path, name))
@@ -559,9 +574,10 @@ class SweepWriter:
         # chunk marked done must have a file for every variable; the done marker keeps zarr's
         # default: a pending (0) marker has no file, so completion is a directory listing
         every = {"write_empty_chunks": True}
-        self._targets = {vname: group[vname].with_config(every) for vname in S.VARIABLES}
+        self._variables = S.sweep_variables(S.sweep_direction(dict(group.attrs)))
+        self._targets = {vname: group[vname].with_config(every) for vname in self._variables}
         self._done = group[S.DONE_VARIABLE]
-        self.shape = tuple(self._targets["regime"].shape)
+        self.shape = tuple(self._targets["regime"].shape[:2])  # the grid
         self.chunks = tuple(int(c) for c in group.attrs["chunk_shape"])
         self.grid = S.chunk_grid(self.shape, self.chunks)
 
@@ -611,16 +627,16 @@ class SweepWriter:
         slices = S.chunk_slices(self.shape, self.chunks, index)
         block = tuple(s.stop - s.start for s in slices)
         variables = result.variables() if hasattr(result, "variables") else dict(result)
-        if set(variables) != set(S.VARIABLES):
-            missing = sorted(set(S.VARIABLES) - set(variables))
-            extra = sorted(set(variables) - set(S.VARIABLES))
+        if set(variables) != set(self._variables):
+            missing = sorted(set(self._variables) - set(variables))
+            extra = sorted(set(variables) - set(self._variables))
             raise InputError(f"result for chunk {index!r} of sweep {name!r} has missing "
                              f"variables {missing!r} and unknown ones {extra!r}; pass a "
                              "workers.ChunkResult")
         arrays = {}
-        for vname, spec in S.VARIABLES.items():
+        for vname, (spec, _) in self._variables.items():
             arr = np.asarray(variables[vname])
-            want = block + ((self._targets[vname].shape[-1],) if spec.extra_dim else ())
+            want = block + tuple(self._targets[vname].shape[2:])  # grid block + trailing dims
             if arr.shape != want:
                 raise InputError(f"variable {vname!r} of the result for chunk {index!r} of "
                                  f"sweep {name!r} has shape {arr.shape!r}, the chunk needs "

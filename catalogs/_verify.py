@@ -251,7 +251,7 @@ def verify_sweep(store, name: str) -> VerifyReport:
     done_arr = open_array(S.DONE_VARIABLE)
     regime = open_array("regime")
     if done_arr is None or regime is None or len(axes) != 2 or len(chunks) != 2:
-        for v in S.VARIABLES:  # name every array whose metadata are damaged, then stop
+        for v in S.sweep_variables(S.sweep_direction(attrs)):  # name every damaged array
             if v != "regime":
                 open_array(v)
         return report
@@ -279,7 +279,7 @@ def verify_sweep(store, name: str) -> VerifyReport:
     report.chunks_done = len(done)
     report.done = done
     # data variables
-    for v in S.VARIABLES:
+    for v in S.sweep_variables(S.sweep_direction(attrs)):
         arr = regime if v == "regime" else open_array(v)
         if arr is None:
             continue

@@ -172,8 +172,17 @@ def axis_parameters() -> str:
 # --------------------------------------------------------------------------- docs/schema.md
 def variables_table() -> str:
     rows = []
-    for name, v in S.VARIABLES.items():
+    derived = {n: ("(axis 0, axis 1[, direction])", "continuation sweeps with a direction")
+               if n == "jump" else ("(axis 0, axis 1)", "direction = 'both' only")
+               for n in S.DERIVED_VARIABLES}
+    for name, v in {**S.VARIABLES, **S.DERIVED_VARIABLES}.items():
         dims = "(axis 0, axis 1" + (f", {v.extra_dim})" if v.extra_dim else ")")
+        if name in derived:
+            dims = f"{derived[name][0]}, {derived[name][1]}"
+        elif v.extra_dim is None:
+            dims = "(axis 0, axis 1[, direction])"
+        else:
+            dims = f"(axis 0, axis 1[, direction], {v.extra_dim})"
         fill = "NaN" if v.fill_value != v.fill_value else str(v.fill_value)
         units = v.units if v.units is not None else "none (CF flags)"
         rows.append([_code(name), dims, v.dtype, _code(units) if v.units else units,
@@ -188,13 +197,18 @@ def dimensions_table() -> str:
     rows = [["the two axis parameters", "axis lengths",
              "float64 axis values; attrs units, long_name, description, spacing"]]
     rows += [[_code(d), sizes[d], f"{long}: {what}"] for d, (long, what) in S.EXTRA_DIMS.items()]
+    rows.append([_code(S.DIRECTION_DIM), str(len(S.DIRECTION_VALUES)),
+                 "only with direction = 'both', right after the grid dims: "
+                 + ", ".join(_code(d) for d in S.DIRECTION_VALUES)
+                 + " (strings, assigned by open_sweep; not stored as an array)"])
     rows.append([f"{_code(S.CHUNK_DIMS[0])}, {_code(S.CHUNK_DIMS[1])}", "chunk grid",
                  f"only of the stored {_code(S.DONE_VARIABLE)}; not in open_sweep's Dataset"])
     return _table(["dimension", "size", "coordinate"], rows)
 
 
 def flags_table(which: str) -> str:
-    flags = S.REGIME_FLAGS if which == "regime" else S.STATUS_FLAGS
+    flags = {"regime": S.REGIME_FLAGS, "status": S.STATUS_FLAGS, "jump": S.JUMP_FLAGS,
+             "coexistence": S.COEXISTENCE_FLAGS}[which]
     rows = [[v, _code(m)] for v, m in zip(flags["flag_values"], flags["flag_meanings"].split(),
                                           strict=True)]
     rows.append([S.NOT_COMPUTED, f"{_code(S.NOT_COMPUTED_LABEL)} (fill, not a flag value)"])
@@ -208,7 +222,7 @@ def sweep_attributes_table() -> str:
 
 def variable_attributes_list() -> str:
     keys: dict[str, str] = {}
-    for name in S.VARIABLES:
+    for name in {**S.VARIABLES, **S.DERIVED_VARIABLES}:
         for model in workers.MODELS:
             for k in S.variable_attrs(name, model):
                 keys.setdefault(k, name)
@@ -240,6 +254,8 @@ PAGES = {
                   "variable-attributes": variable_attributes_list,
                   "regime-flags": lambda: flags_table("regime"),
                   "status-flags": lambda: flags_table("status"),
+                  "jump-flags": lambda: flags_table("jump"),
+                  "coexistence-flags": lambda: flags_table("coexistence"),
                   "sweep-attributes": sweep_attributes_table},
 }
 

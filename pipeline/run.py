@@ -254,7 +254,8 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
                 spacing={a.name: a.spacing for a in spec.axes}, chunks=spec.chunks,
                 model=spec.model, params=spec.resolved_params, integration=spec.integration,
                 thresholds=spec.thresholds, continuation=spec.continuation,
-                spec_text=spec.text, fingerprint=spec.fingerprint, overwrite=overwrite)
+                spec_text=spec.text, fingerprint=spec.fingerprint, overwrite=overwrite,
+                continuation_axis=spec.continuation_axis, direction=spec.direction)
             done = catalogs.done_chunks(spec.store, spec.name)  # chunk grid, not points
             repaired = 0
             if verify:
@@ -344,10 +345,18 @@ def _stream(client, spec: SweepSpec, todo, todo_points: int, writer, summary: Sw
 
     def submit(chunk: Chunk, key: str) -> None:
         in_flight[key] = chunk
-        queue.add(client.submit(
-            _workers.run_chunk, spec.model, spec.resolved_params, chunk.varying(),
-            integration=spec.integration, thresholds=spec.thresholds,
-            continue_along=spec.continue_along, key=key, retries=TASK_RETRIES, pure=False))
+        if spec.directions:  # both ways (or one, with its jump flags): one task per chunk
+            task = client.submit(
+                _workers.run_continuation, spec.model, spec.resolved_params, chunk.varying(),
+                integration=spec.integration, thresholds=spec.thresholds,
+                continue_along=spec.continue_along, directions=spec.directions, key=key,
+                retries=TASK_RETRIES, pure=False)
+        else:
+            task = client.submit(
+                _workers.run_chunk, spec.model, spec.resolved_params, chunk.varying(),
+                integration=spec.integration, thresholds=spec.thresholds,
+                continue_along=spec.continue_along, key=key, retries=TASK_RETRIES, pure=False)
+        queue.add(task)
 
     def top_up() -> None:
         bound = limit()

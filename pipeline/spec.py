@@ -63,7 +63,11 @@ __all__ = ["Axis", "SweepSpec", "load_spec", "parse_spec", "DEFAULT_CHUNK", "INI
 DEFAULT_CHUNK = 16
 #: Initial-state policies: every point from the model's x0/v0, or frequency continuation.
 INITIAL_POLICIES = ("fixed", "continuation")
-#: The axis along which ``initial = "continuation"`` carries the final state to the next point.
+#: Directions of a continuation sweep: up (increasing values of the continued axis), down, or
+#: both (every row swept up and down, stored along a ``direction`` dimension).
+DIRECTION_CHOICES = ("up", "down", "both")
+#: The default axis along which ``initial = "continuation"`` carries the final state to the
+#: next point (``continuation_axis`` names another).
 CONTINUATION_AXIS = "mesh_frequency"
 SPACINGS = ("linear", "log")
 
@@ -79,6 +83,12 @@ SWEEP_KEYS: dict[str, tuple[str, str]] = {
     "initial": ('"fixed"', "'fixed': every point starts from the model's x0, v0; "
                 "'continuation': along mesh_frequency each point starts from its predecessor's "
                 "final state (mesh_frequency must be an axis)"),
+    "direction": ("none (up)", "with initial = 'continuation': 'up' (increasing values of the "
+                  "continued axis), 'down', or 'both' (each row swept up and down, stored along "
+                  "a `direction` dimension, with the `coexistence` flag); given, the sweep also "
+                  "stores the `jump` flags (thresholds jump_threshold, coexistence_tolerance)"),
+    "continuation_axis": ('"mesh_frequency"', "with initial = 'continuation': the axis along "
+                          "which each point starts from its predecessor's final state"),
     "axes": ("required", "table [sweep.axes]: exactly two numeric parameters of the model; the "
              "first is the first dimension"),
     "params": ("{}", "table [sweep.params]: fixed overrides of the model's default parameters; "
@@ -351,6 +361,8 @@ class SweepSpec:
     initial: str = "fixed"
     store: Any = "atlas.zarr"
     text: str | None = field(default=None, compare=False, repr=False)
+    direction: str | None = None
+    continuation_axis: str | None = None
     resolved_params: dict = field(init=False, compare=False, repr=False)
     fingerprint: str = field(init=False, compare=False, repr=False)
 
@@ -409,11 +421,21 @@ class SweepSpec:
         set_(self, "thresholds", thr)
         # continuation
         cont = self.initial == "continuation"
-        if cont and CONTINUATION_AXIS not in seen:
-            raise InputError(f"initial='continuation' continues along {CONTINUATION_AXIS!r}, "
-                             f"which is not an axis (axes: {axes[0].name}, {axes[1].name}); "
-                             f"sweep {CONTINUATION_AXIS} or use initial = 'fixed'")
-        set_(self, "chunks", self._build_chunks(self.chunks, axes, cont))
+        for key in ("direction", "continuation_axis"):
+            value = getattr(self, key)
+            if value is not None and not cont:
+                raise InputError(f"{key}={value!r} applies only to initial = 'continuation' "
+                                 f"(this spec has initial = {self.initial!r}); remove {key} "
+                                 "or set initial = 'continuation'")
+        if self.direction is not None and self.direction not in DIRECTION_CHOICES:
+            raise InputError(f"direction={self.direction!r} is not a sweep direction; use "
+                             f"{', '.join(repr(d) for d in DIRECTION_CHOICES)}")
+        along = self.continuation_axis or CONTINUATION_AXIS
+        if cont and along not in seen:
+            raise InputError(f"initial='continuation' continues along {along!r}, which is not "
+                             f"an axis (axes: {axes[0].name}, {axes[1].name}); set "
+                             "continuation_axis to one of them or use initial = 'fixed'")
+        set_(self, "chunks", self._build_chunks(self.chunks, axes, along if cont else None))
         self._check_size()
         set_(self, "store", _check_store(self.store))
         if self.text is None:
@@ -495,7 +517,8 @@ class SweepSpec:
                              "split it into several sweeps")
 
     @staticmethod
-    def _build_chunks(chunks: Any, axes: tuple[Axis, Axis], cont: bool) -> tuple[int, int]:
+    def _build_chunks(chunks: Any, axes: tuple[Axis, Axis], along: str | None
+                      ) -> tuple[int, int]:
         names = [a.name for a in axes]
         if chunks is None:
             given: dict[str, Any] = {}
@@ -510,7 +533,7 @@ class SweepSpec:
         out = []
         for ax in axes:
             n = len(ax)
-            full = cont and ax.name == CONTINUATION_AXIS
+            full = ax.name == along
             if ax.name not in given:
                 out.append(n if full else min(n, DEFAULT_CHUNK))
                 continue
@@ -551,9 +574,24 @@ class SweepSpec:
         return self.initial == "continuation"
 
     @property
+    def continued_axis(self) -> str | None:
+        """Name of the axis continued along (``None`` for fixed initial states)."""
+        if not self.continuation:
+            return None
+        return self.continuation_axis or CONTINUATION_AXIS
+
+    @property
     def continue_along(self) -> int | None:
         """Grid axis index of the continuation (``None`` for fixed initial states)."""
-        return self.axis_names.index(CONTINUATION_AXIS) if self.continuation else None
+        return self.axis_names.index(self.continued_axis) if self.continuation else None
+
+    @property
+    def directions(self) -> tuple[str, ...]:
+        """The sweep directions computed: () without ``direction`` (a plain continuation, or
+        fixed initial states), ('up',), ('down',) or ('up', 'down')."""
+        if self.direction is None:
+            return ()
+        return ("up", "down") if self.direction == "both" else (self.direction,)
 
     @property
     def chunk_grid(self) -> tuple[int, int]:
@@ -568,10 +606,15 @@ class SweepSpec:
             "model": self.model,
             "axes": [[a.name, a.spacing, [repr(v) for v in a.values]] for a in self.axes],
             "params": self.resolved_params,
-            **canonical_settings(self.integration, self.thresholds),
+            **canonical_settings(self.integration, self.thresholds,
+                                 hysteresis=self.direction is not None),
             "chunks": list(self.chunks),
             "initial": self.initial,
         }
+        # keys added later enter only when given, so older specs keep their fingerprint
+        for key in ("direction", "continuation_axis"):
+            if getattr(self, key) is not None:
+                content[key] = getattr(self, key)
         return json.dumps(content, sort_keys=True, default=repr)
 
     def with_store(self, store: Any) -> SweepSpec:
@@ -583,7 +626,11 @@ class SweepSpec:
         lines = ["[sweep]", f"name = {_emit_toml_value(self.name)}",
                  f"model = {_emit_toml_value(self.model)}",
                  f"store = {_emit_toml_value(str(self.store))}",
-                 f"initial = {_emit_toml_value(self.initial)}", "", "[sweep.axes]"]
+                 f"initial = {_emit_toml_value(self.initial)}"]
+        for key in ("direction", "continuation_axis"):
+            if getattr(self, key) is not None:
+                lines.append(f"{key} = {_emit_toml_value(getattr(self, key))}")
+        lines += ["", "[sweep.axes]"]
         for ax in self.axes:
             lines.append(f"{ax.name} = {{ values = {_emit_toml_value(list(ax.values))}, "
                          f"spacing = {_emit_toml_value(ax.spacing)} }}")
@@ -607,7 +654,8 @@ def _models() -> tuple[str, ...]:
 def _replace(spec: SweepSpec, **changes: Any) -> SweepSpec:
     kw = dict(name=spec.name, axes=list(spec.axes), model=spec.model, params=dict(spec.params),
               integration=spec.integration, thresholds=spec.thresholds,
-              chunks=tuple(spec.chunks), initial=spec.initial, store=spec.store, text=spec.text)
+              chunks=tuple(spec.chunks), initial=spec.initial, store=spec.store, text=spec.text,
+              direction=spec.direction, continuation_axis=spec.continuation_axis)
     kw.update(changes)
     return SweepSpec(**kw)
 
@@ -657,6 +705,8 @@ def parse_spec(text: str, *, store: Any = None, source: str = "spec") -> SweepSp
         initial=sweep.get("initial", "fixed"),
         store=store if store is not None else sweep.get("store", "atlas.zarr"),
         text=text,
+        direction=sweep.get("direction"),
+        continuation_axis=sweep.get("continuation_axis"),
     )
 
 

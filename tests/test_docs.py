@@ -184,13 +184,15 @@ def test_every_spec_key_and_setting_documented_and_accepted(tmp_path):
 # --------------------------------------------------------------------------- schema.md
 @pytest.fixture(scope="module")
 def created(tmp_path_factory):
-    """A real (not computed) gear6dof sweep, created as the pipeline creates it."""
+    """A real (not computed) gear6dof sweep, created as the pipeline creates it: swept both
+    ways, so that it has every variable, dimension and attribute the schema can have."""
     store = str(tmp_path_factory.mktemp("docs") / "atlas.zarr")
     catalogs.create_sweep(
         store, "doc", axes={"support_stiffness": [1e8, 1e9], "mesh_frequency": [1.0, 1.5, 2.0]},
-        spacing={"support_stiffness": "log", "mesh_frequency": "linear"}, chunks=(1, 2),
+        spacing={"support_stiffness": "log", "mesh_frequency": "linear"}, chunks=(1, 3),
         model="gear6dof", params={}, integration=workers.Integration(sample_periods=64),
-        thresholds=workers.Thresholds(), continuation=False, spec_text="x", fingerprint="f")
+        thresholds=workers.Thresholds(), continuation=True, spec_text="x", fingerprint="f",
+        continuation_axis="mesh_frequency", direction="both")
     return store
 
 
@@ -239,7 +241,9 @@ def test_schema_flag_tables_decode_like_catalogs(created):
 def test_one_row_per_point_recipe(created):
     ds = catalogs.open_sweep(created, "doc")
     frame = ds.drop_dims(["poincare", "line", "state"]).to_dataframe()
-    assert len(frame) == 2 * 3
+    assert len(frame) == 2 * 3 * 2  # a point per direction of the two-way sweep
+    assert len(ds.sel(direction="up").drop_dims(["poincare", "line", "state"])
+               .to_dataframe()) == 2 * 3
 
 
 # --------------------------------------------------------------------------- the repository

@@ -5,7 +5,17 @@ point for inspection (:func:`run_point`). No dask here.
 """
 
 from ._errors import InputError
-from ._run import ChunkResult, PointResult, run_chunk, run_point, state_names, state_size
+from ._run import (
+    DIRECTIONS,
+    ChunkResult,
+    ChunkVariables,
+    PointResult,
+    run_chunk,
+    run_continuation,
+    run_point,
+    state_names,
+    state_size,
+)
 from .analysis import (
     N_LINES,
     REGIME_CODES,
@@ -72,6 +82,9 @@ __all__ = [
     "dominant_lines",
     "classify",
     "ChunkResult",
+    "ChunkVariables",
+    "DIRECTIONS",
+    "run_continuation",
     "PointResult",
     "run_chunk",
     "run_point",

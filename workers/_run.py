@@ -25,7 +25,11 @@ from .parameters import (
 )
 from .settings import Integration, Thresholds
 
-__all__ = ["ChunkResult", "PointResult", "run_chunk", "run_point", "state_size", "state_names"]
+__all__ = ["ChunkResult", "ChunkVariables", "DIRECTIONS", "PointResult", "run_chunk",
+           "run_continuation", "run_point", "state_size", "state_names"]
+
+#: Sweep directions of a continuation: increasing or decreasing values of the continued axis.
+DIRECTIONS = ("up", "down")
 
 
 def state_size(model: str) -> int:
@@ -281,6 +285,63 @@ def run_chunk(model: str, params: dict | None, varying: dict[str, np.ndarray], *
     flat, _ = _integrate(model, groups, integration, thresholds, order.astype(np.int64), source,
                          y_start, velocity=False)
     return ChunkResult(**{k: v.reshape(shape + v.shape[1:]) for k, v in flat.items()})
+
+
+class ChunkVariables(dict):
+    """The results of :func:`run_continuation`: variable name -> array (a plain dict with the
+    ``regime`` array as an attribute too, like :class:`ChunkResult`)."""
+
+    @property
+    def regime(self) -> np.ndarray:
+        return self["regime"]
+
+    def variables(self) -> dict[str, np.ndarray]:
+        return dict(self)
+
+
+def run_continuation(model: str, params: dict | None, varying: dict[str, np.ndarray], *,
+                     continue_along: int, directions: tuple[str, ...] = ("up",),
+                     integration: Integration | None = None,
+                     thresholds: Thresholds | None = None) -> ChunkVariables:
+    """A continuation chunk swept in one or both directions, with its jumps and coexistence.
+
+    Each direction is :func:`run_chunk` with ``continue_along`` (``'down'``: ``reverse``).
+    Returns every :class:`ChunkResult` variable, plus ``jump`` (int8 flags of
+    :func:`workers.hysteresis.branch_jumps` along the continued axis, at
+    ``thresholds.jump_threshold``); with both directions each variable gains an axis of
+    length 2 right after the chunk's two axes (up, down), and ``coexistence`` (int8, 1 where
+    :func:`workers.hysteresis.coexisting` at ``thresholds.coexistence_tolerance``) is added.
+    """
+    from .hysteresis import branch_jumps, coexisting
+
+    thresholds = thresholds or Thresholds()
+    if not directions or any(d not in DIRECTIONS for d in directions) or \
+            len(set(directions)) != len(directions):
+        raise InputError(f"directions={directions!r} must be ('up',), ('down',) or "
+                         "('up', 'down')")
+    per = {}
+    for d in directions:
+        res = run_chunk(model, params, varying, integration=integration, thresholds=thresholds,
+                        continue_along=continue_along, reverse=d == "down").variables()
+        mean = res["poincare_dte"].mean(axis=-1)
+        jump = branch_jumps(np.moveaxis(res["dte_rms"], continue_along, -1),
+                            np.moveaxis(mean, continue_along, -1), thresholds.jump_threshold,
+                            reverse=d == "down")
+        res["jump"] = np.moveaxis(jump, -1, continue_along)
+        per[d] = res
+    if len(directions) == 1:
+        return ChunkVariables(per[directions[0]])
+    up, down = (per[d] for d in DIRECTIONS)
+
+    def stats(r):
+        return {"regime": r["regime"], "period": r["period"], "dte_rms": r["dte_rms"],
+                "poincare_mean": r["poincare_dte"].mean(axis=-1)}
+
+    axis = up["regime"].ndim  # right after the chunk axes
+    out = ChunkVariables({k: np.stack([up[k], down[k]], axis=axis) for k in up})
+    out["coexistence"] = coexisting(stats(up), stats(down),
+                                    thresholds.coexistence_tolerance).astype(np.int8)
+    return out
 
 
 def run_point(model: str, params: dict | None = None, *, integration: Integration | None = None,

@@ -150,6 +150,14 @@ class Thresholds:
     marginal_sigmas : float
         An aperiodic label whose LLE is within this many error bars of the classifier's
         decision boundary gets status ``lle_marginal`` (0 turns the test off).
+    jump_threshold : float
+        A continuation sweep with a ``direction`` marks a jump where the DTE rms or the mean
+        Poincare DTE changes by more than this between neighbours along the continued axis
+        (half-backlash units).
+    coexistence_tolerance : float
+        With ``direction = "both"``, the up and down responses of a point are different
+        attractors (coexistence) when their regime or period differ or their DTE rms or mean
+        Poincare DTE differ by more than this (half-backlash units).
     shrink_ratio : float
         With ``converge``, a period-n label (n > 1) is still converging onto a lower period m
         (a divisor of n) when the section's distance m periods apart over the last quarter of
@@ -162,6 +170,8 @@ class Thresholds:
     lle_sigmas: float = 3.0
     blowup_bound: float = 1e6
     marginal_sigmas: float = 2.0
+    jump_threshold: float = 0.1
+    coexistence_tolerance: float = 0.02
     shrink_ratio: float = 0.9
 
     def __post_init__(self):
@@ -185,6 +195,8 @@ LEGACY_VALUES = {
     "integration": {"converge": False},
     "thresholds": {"marginal_sigmas": 0.0},
 }
+#: Thresholds that only take effect in a continuation sweep with a ``direction``.
+HYSTERESIS_ONLY = ("jump_threshold", "coexistence_tolerance")
 #: Settings that only take effect with ``converge`` on.
 CONVERGE_ONLY = {
     "integration": ("period_budget", "lle_sample_periods", "chaos_min_periods"),
@@ -192,11 +204,16 @@ CONVERGE_ONLY = {
 }
 
 
-def canonical_settings(integration: Integration, thresholds: Thresholds) -> dict[str, dict]:
+def canonical_settings(integration: Integration, thresholds: Thresholds, *,
+                       hysteresis: bool = False) -> dict[str, dict]:
     """The settings that determine results, as plain dicts: the later settings are left out
     where they are at their :data:`LEGACY_VALUES` (or only apply with ``converge`` and it is
-    off), so a sweep at the old behaviour keeps the content (and fingerprint) it had."""
+    off, or to a continuation sweep with a direction and ``hysteresis`` is false), so a sweep
+    at the old behaviour keeps the content (and fingerprint) it had."""
     out = {"integration": integration.as_dict(), "thresholds": thresholds.as_dict()}
+    if not hysteresis:
+        for name in HYSTERESIS_ONLY:
+            del out["thresholds"][name]
     for part, legacy in LEGACY_VALUES.items():
         for name, value in legacy.items():
             if out[part][name] == value:
