@@ -379,12 +379,21 @@ def read_robust(store, name: str, variable: str) -> tuple[np.ndarray, list[Damag
     attrs = sweep_group_attrs(path, name)
     group = zarr.open_group(path, path=name, mode="r", use_consolidated=False)
     arr = group[variable]
-    try:
-        return np.asarray(arr[...]), []
-    except Exception:  # some chunk is damaged: read chunk by chunk, keep the readable ones
-        pass
     chunks = tuple(int(c) for c in attrs["chunk_shape"])
     shape = tuple(arr.shape[:2])
+    grid = S.chunk_grid(shape, chunks)
+    try:
+        files, _ = _chunk_files(os.path.join(path, name, variable), arr.ndim,
+                                arr.metadata.chunk_key_encoding)
+    except NotImplementedError:
+        files = None
+    # a few chunks stored (a big sweep just started): read those only, not every chunk key
+    sparse = files is not None and len(files) < grid[0] * grid[1] // 4
+    if not sparse:
+        try:
+            return np.asarray(arr[...]), []
+        except Exception:  # some chunk is damaged: read chunk by chunk, keep the readable ones
+            pass
     axes = []
     for a, n in zip(attrs["axes"], shape, strict=True):
         try:
@@ -393,9 +402,9 @@ def read_robust(store, name: str, variable: str) -> tuple[np.ndarray, list[Damag
             axes.append((a, np.full(n, np.nan)))
     out = np.full(arr.shape, arr.fill_value, dtype=arr.dtype)
     damaged = []
-    grid = S.chunk_grid(shape, chunks)
-    regions = (((i, j), _region(arr.ndim, shape, chunks, (i, j)))
-               for i in range(grid[0]) for j in range(grid[1]))
+    which = (sorted(files) if sparse else
+             [(i, j) for i in range(grid[0]) for j in range(grid[1])])
+    regions = ((ij, _region(arr.ndim, shape, chunks, ij)) for ij in which)
     for ij, values, exc in _read_blocks(arr, regions):
         if exc is not None:
             damaged.append(Damage(name, variable, ij, _ranges(axes, shape, chunks, ij),

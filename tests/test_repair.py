@@ -88,6 +88,11 @@ def test_damage_is_reported_by_every_command_and_submit_repairs_it(cluster, refe
     assert re.search(r"not_computed\s+32\s", out)  # the unreadable regime chunk's 4 x 8 points
     rc, out, err = run(["list", str(store)], capsys)
     assert rc == 0 and "Traceback" not in err
+    # --no-verify trusts the markers: nothing is recomputed, the damage stays
+    rc, out, err = run(["submit", str(path), "--scheduler", cluster.scheduler_address,
+                        "--no-progress", "--no-verify"], capsys)
+    assert rc == 0 and "is already complete" in out, err
+    assert run(["verify", str(store)], capsys)[0] == 1
     # submit recomputes exactly the four damaged chunks
     rc, out, err = run(["submit", str(path), "--scheduler", cluster.scheduler_address,
                         "--no-progress"], capsys)
