@@ -139,6 +139,10 @@ def _cmd_verify(args: argparse.Namespace) -> int:
               "read back)")
         for line in r.lines():
             print(f"  {line}")
+    for r in reports:
+        if r.leftovers:
+            print(f"{r.sweep}: {len(r.leftovers)} leftover *.partial files of interrupted writes "
+                  "(harmless; `gearatlas submit` removes them)")
     if bad:
         print(f"repair: {REPAIR_HINT.format(store=args.store)}")
     return 1 if bad else 0

@@ -240,30 +240,31 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
     try:
         os.makedirs(os.path.dirname(spec.store), exist_ok=True)  # validated writable by the spec
         with catalogs.sweep_lock(spec.store, spec.name):
-            catalogs.create_sweep(
-                spec.store, spec.name, axes={a.name: a.array for a in spec.axes},
-                spacing={a.name: a.spacing for a in spec.axes}, chunks=spec.chunks,
-                model=spec.model, params=spec.resolved_params, integration=spec.integration,
-                thresholds=spec.thresholds, continuation=spec.continuation,
-                spec_text=spec.text, fingerprint=spec.fingerprint, overwrite=overwrite)
-            done = catalogs.done_chunks(spec.store, spec.name)  # chunk grid, not points
-            repaired = 0
-            if verify:
-                found = catalogs.verify_sweep(spec.store, spec.name)
-                if found.unrepairable:
-                    raise InputError(f"sweep {spec.name!r} in {spec.store!r}: "
-                                     f"{found.unrepairable[0].describe()}")
-                bad = catalogs.repair_sweep(spec.store, spec.name, found,
-                                            axes={a.name: a.array for a in spec.axes})
-                repaired = int(sum(bool(done[ij]) for ij in bad))
-                done[:] = False  # the markers that read back as done, less the damaged chunks
-                for ij in found.done - bad:
-                    done[ij] = True
-            total = done.size
-            n_todo = total - int(done.sum())
-            summary = SweepSummary(store=spec.store, name=spec.name, shape=spec.shape,
-                                   chunks_total=total, chunks_before=total - n_todo,
-                                   chunks_repaired=repaired)
+            with _store_errors(spec):  # creation, check and repair of the store
+                catalogs.create_sweep(
+                    spec.store, spec.name, axes={a.name: a.array for a in spec.axes},
+                    spacing={a.name: a.spacing for a in spec.axes}, chunks=spec.chunks,
+                    model=spec.model, params=spec.resolved_params, integration=spec.integration,
+                    thresholds=spec.thresholds, continuation=spec.continuation,
+                    spec_text=spec.text, fingerprint=spec.fingerprint, overwrite=overwrite)
+                done = catalogs.done_chunks(spec.store, spec.name)  # chunk grid, not points
+                repaired = 0
+                if verify:
+                    found = catalogs.verify_sweep(spec.store, spec.name)
+                    if found.unrepairable:
+                        raise InputError(f"sweep {spec.name!r} in {spec.store!r}: "
+                                         f"{found.unrepairable[0].describe()}")
+                    bad = catalogs.repair_sweep(spec.store, spec.name, found,
+                                                axes={a.name: a.array for a in spec.axes})
+                    repaired = int(sum(bool(done[ij]) for ij in bad))
+                    done[:] = False  # the markers that read back as done, less the damaged chunks
+                    for ij in found.done - bad:
+                        done[ij] = True
+                total = done.size
+                n_todo = total - int(done.sum())
+                summary = SweepSummary(store=spec.store, name=spec.name, shape=spec.shape,
+                                       chunks_total=total, chunks_before=total - n_todo,
+                                       chunks_repaired=repaired)
             if n_todo:
                 if client is None:
                     cluster = local_cluster(workers or 2)
@@ -284,6 +285,26 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
     if report:
         print(summary.message(), flush=True)
     return summary
+
+
+class _store_errors:
+    """Turn an OSError while creating, checking or repairing the store (not while writing a
+    chunk, which has its own message) into a one-line :class:`StoreWriteError`."""
+
+    def __init__(self, spec: SweepSpec):
+        self.spec = spec
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if kind is not None and issubclass(kind, OSError):
+            code = errno.errorcode.get(exc.errno, "") if exc.errno else ""
+            raise StoreWriteError(
+                f"cannot write to the store {self.spec.store} for sweep {self.spec.name!r}: "
+                f"{exc.strerror or exc}{f' ({code})' if code else ''}; the chunks already stored "
+                "are kept: fix that and rerun the same command") from exc
+        return False
 
 
 def _points(spec: SweepSpec, which: np.ndarray) -> int:

@@ -66,9 +66,12 @@ def test_damage_is_reported_by_every_command_and_submit_repairs_it(cluster, refe
     flip_byte(chunk_file(store, "r", "poincare_dte", 1, 0))
     with open(chunk_file(store, "r", "chunk_done", 0, 0), "r+b") as fh:
         fh.truncate(3)
+    leftover = chunk_file(store, "r", "lle", 0, 0) + ".0123abcd.partial"  # a killed write's
+    open(leftover, "wb").write(b"\x00" * 7)
     rc, out, err = run(["verify", str(store)], capsys)
     assert rc == 1 and err == ""
     assert "r: DAMAGED: 5 problems in 4 chunks" in out
+    assert "r: 1 leftover *.partial files of interrupted writes" in out
     assert re.search(r"variable 'regime' chunk \(0, 1\) \(load\[0:4\] = 0\.05 \.\. 0\.242857, "
                      r"mesh_frequency\[8:16\] = 1\.47333 \.\. 2\.5\): unreadable", out)
     assert re.search(r"variable 'lle' chunk \(1, 1\) .*: unreadable \(ValueError: Stored and "
@@ -99,6 +102,7 @@ def test_damage_is_reported_by_every_command_and_submit_repairs_it(cluster, refe
     assert rc == 0, err
     assert "computed 4 chunks (128 points)" in out
     assert "repaired: 4 damaged chunks were found and recomputed" in out
+    assert not os.path.exists(leftover)
     assert_equal_values(sweep_grid.stored(store, "r"), reference)
     assert run(["verify", str(store)], capsys)[0] == 0
     again = run_sweep(spec, scheduler=cluster.scheduler_address, progress=False, report=False)
@@ -238,3 +242,19 @@ def test_disk_full_stops_with_one_line_and_rerun_completes(cluster, reference, t
     assert rc == 0 and "computed 6 chunks" in out, err
     assert_equal_values(sweep_grid.stored(store, "r"), reference)
     assert catalogs.verify_sweep(store, "r").ok
+
+
+def test_disk_full_while_creating_the_store_is_one_line(tmp_path, monkeypatch, capsys):
+    from zarr.storage import LocalStore
+
+    store, spec, path = make(tmp_path)
+
+    async def full_disk_set(self, key, value):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), key)
+
+    monkeypatch.setattr(LocalStore, "set", full_disk_set)
+    rc, out, err = run(["submit", str(path), "--no-progress"], capsys)
+    assert rc == 1 and err.count("\n") == 1, err
+    assert err.startswith(f"gearatlas: error: cannot write to the store {store} for sweep 'r': "
+                          "No space left on device (ENOSPC)"), err
+    assert not os.path.exists(f"{store}.r.lock")
