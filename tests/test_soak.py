@@ -122,6 +122,13 @@ def test_sweep_survives_repeated_kills_of_client_and_workers(soak_cluster, tmp_p
     clean = _submit(spec_path, clean_store, cluster, "clean")
     assert clean.wait(timeout=120) == 0, (tmp_path / "clientclean.out").read_text()
     os.unlink(cluster.log)  # count the soak's computations only
+    # the clean run's mean time between two stored chunks: the random moments are drawn on that
+    # scale, so the faults come every few chunks however fast the kernel is on this machine
+    marks = sorted(os.stat(os.path.join(dirpath, f)).st_mtime
+                   for dirpath, _, files in os.walk(clean_store / "s" / "chunk_done" / "c")
+                   for f in files)
+    assert len(marks) == n_chunks
+    interval = (marks[-1] - marks[0]) / (n_chunks - 1)
 
     stored_at: dict[tuple[int, int], float] = {}  # chunk -> mtime of its done marker, first seen
 
@@ -150,7 +157,7 @@ def test_sweep_survives_repeated_kills_of_client_and_workers(soak_cluster, tmp_p
         deadline = time.monotonic() + 60
         while poll() < base + k and client.poll() is None and time.monotonic() < deadline:
             time.sleep(0.01)
-        time.sleep(rng.uniform(0.0, 0.2))
+        time.sleep(rng.uniform(0.0, 3.0) * interval)
         at_fault.append(poll())
         if kind == "client":
             client.send_signal(signal.SIGKILL)
@@ -176,7 +183,8 @@ def test_sweep_survives_repeated_kills_of_client_and_workers(soak_cluster, tmp_p
     poll()
     seconds = time.monotonic() - t0
     outputs = "".join((tmp_path / f"client{n}.out").read_text() for n in range(1, n_clients + 1))
-    print(f"soak: {len(faults)} faults ({', '.join(faults)}), chunks stored at each fault "
+    print(f"soak: {interval * 1e3:.0f} ms between stored chunks in the clean run; "
+          f"{len(faults)} faults ({', '.join(faults)}), chunks stored at each fault "
           f"{at_fault}, {n_clients} clients, self exits {self_exits}, {seconds:.1f} s")
 
     assert client.returncode == 0, outputs[-3000:]
