@@ -363,7 +363,6 @@ class SweepSpec:
                              f"{n1} = {n0 * n1:.3g} points is more than the limit of "
                              f"{MAX_GRID_POINTS:.0e} points per sweep; use fewer points or "
                              "split it into several sweeps")
-        self._check_values(axes, params)
         set_(self, "axes", axes)
         set_(self, "params", {k: resolved[k] for k in params})
         set_(self, "resolved_params",
@@ -379,7 +378,8 @@ class SweepSpec:
                              f"which is not an axis (axes: {axes[0].name}, {axes[1].name}); "
                              f"sweep {CONTINUATION_AXIS} or use initial = 'fixed'")
         set_(self, "chunks", self._build_chunks(self.chunks, axes, cont))
-        self._check_size()
+        self._check_size()  # cheap, so before the value checks (seconds for 1e5-point axes)
+        self._check_values(axes, params)
         set_(self, "store", _check_store(self.store))
         if self.text is None:
             set_(self, "text", self.to_toml())
