@@ -493,7 +493,19 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
                              thresholds, continuation, spec_text, fingerprint)
     _ensure_root(path)
     with _store_lock(path):
-        existing = _root_marker(os.path.join(path, name))
+        group_dir = os.path.join(path, name)
+        existing = _root_marker(group_dir)
+        if existing is None and os.path.isdir(group_dir) and os.listdir(group_dir):
+            # arrays without a readable group zarr.json: which spec made them is unknown
+            if not overwrite:
+                raise InputError(
+                    f"sweep {name!r} in store {path!r} has arrays but its group metadata "
+                    f"({os.path.join(group_dir, 'zarr.json')}) is missing or unreadable, so the "
+                    "spec that made them is unknown; it is left untouched: restore that file, "
+                    "or use --overwrite to recompute the sweep")
+            import shutil
+
+            shutil.rmtree(group_dir)
         if existing is not None:
             same = (existing.get("spec_fingerprint") == fingerprint
                     and existing.get("schema_version") == S.SCHEMA_VERSION)

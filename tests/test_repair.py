@@ -258,3 +258,18 @@ def test_disk_full_while_creating_the_store_is_one_line(tmp_path, monkeypatch, c
     assert err.startswith(f"gearatlas: error: cannot write to the store {store} for sweep 'r': "
                           "No space left on device (ENOSPC)"), err
     assert not os.path.exists(f"{store}.r.lock")
+
+
+def test_unreadable_group_metadata_is_refused_not_overwritten(cluster, tmp_path, capsys):
+    store, spec, path = make(tmp_path)
+    run_sweep(spec, scheduler=cluster.scheduler_address, progress=False, report=False)
+    meta = os.path.join(store, "r", "zarr.json")
+    with open(meta, "w") as fh:
+        fh.write("{")
+    before = sorted(os.listdir(os.path.join(store, "r", "regime", "c")))
+    rc, out, err = run(["submit", str(path), "--no-progress"], capsys)
+    assert rc == 2 and err.count("\n") == 1 and "group metadata" in err and "--overwrite" in err
+    assert sorted(os.listdir(os.path.join(store, "r", "regime", "c"))) == before  # untouched
+    rc, out, err = run(["submit", str(path), "--no-progress", "--scheduler",
+                        cluster.scheduler_address, "--overwrite"], capsys)
+    assert rc == 0 and "computed 4 chunks" in out, err
