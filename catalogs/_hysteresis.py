@@ -121,20 +121,28 @@ def coexistence(ds: xr.Dataset, tolerance: float | None = None) -> xr.DataArray:
         return out.rename("coexistence")
     amplitude, mean = _branch(ds)
 
+    spread = ds["poincare_dte"].std("poincare")
+    samples = ds.sizes["poincare"]
+
     def side(d):
         return {"regime": ds["regime"].sel(direction=d).data,
                 "period": ds["period"].sel(direction=d).data,
                 "dte_rms": amplitude.sel(direction=d).data,
-                "poincare_mean": mean.sel(direction=d).data}
+                "poincare_mean": mean.sel(direction=d).data,
+                "poincare_std": spread.sel(direction=d).data}
 
     import dask.array as da
 
     up, down = side("up"), side("down")
     names = list(up)
-    data = da.map_blocks(lambda *a: coexisting(dict(zip(names, a[:4], strict=True)),
-                                               dict(zip(names, a[4:], strict=True)),
-                                               tolerance),
-                         *[da.asarray(up[k]) for k in names],
+    k = len(names)
+
+    def block(*a):
+        return coexisting({**dict(zip(names, a[:k], strict=True)), "samples": samples},
+                          {**dict(zip(names, a[k:], strict=True)), "samples": samples},
+                          tolerance)
+
+    data = da.map_blocks(block, *[da.asarray(up[k]) for k in names],
                          *[da.asarray(down[k]) for k in names], dtype=bool)
     template = ds["regime"].sel(direction="up", drop=True)
     out = xr.DataArray(data, dims=template.dims, coords=template.coords)

@@ -135,8 +135,9 @@ DERIVED_VARIABLES: dict[str, VariableSpec] = {
            "threshold jump_threshold from the previous point; -1 = not computed yet"),
         _V("coexistence", "int8", None, "coexisting attractors",
            "CF flag variable: 1 where the up and down sweeps ended on different attractors "
-           "(regime, period, or DTE rms / mean Poincare DTE apart by more than "
-           "coexistence_tolerance); -1 = not computed yet"),
+           "(period, regime unless both aperiodic, or DTE rms / mean Poincare DTE apart by "
+           "more than coexistence_tolerance plus their sampling noise); -1 = not computed "
+           "yet"),
     ]
 }
 #: The dimension of a sweep run both ways: 'up' then 'down', right after the two grid dims.

@@ -108,3 +108,11 @@ def test_convergence_table(tmp_path):
             c = g[side]
             assert sum(map(sum, c["confusion"])) == c["points"]  # every point counted once
             assert c["wrong"] == c["points"] - sum(c["confusion"][i][i] for i in range(5))
+
+
+def test_hysteresis_table(tmp_path):
+    _run("hysteresis.py", tmp_path)
+    md, doc = _doc(tmp_path, "hysteresis")
+    fig = doc["figures"]
+    assert "both directions / two one-way sweeps" in md
+    assert fig["points"] == 2 * 8 and fig["ratio_median"] > 0 and fig["detect_seconds"] > 0

@@ -42,7 +42,8 @@ def _ours(reverse: bool):
 
 def _stats(res) -> dict:
     return {"regime": res.regime, "period": res.period, "dte_rms": res.dte_rms,
-            "poincare_mean": res.poincare_dte.mean(axis=-1)}
+            "poincare_mean": res.poincare_dte.mean(axis=-1),
+            "poincare_std": res.poincare_dte.std(axis=-1), "samples": 64}
 
 
 def test_sdof_resonance_coexistence_matches_scipy_continuation():
@@ -137,7 +138,8 @@ def test_both_directions_stored_like_two_one_way_runs_and_bit_identical_on_resum
     up, down = (ds.sel(direction=d) for d in ("up", "down"))
     stats = {d: {"regime": s["regime"].values, "period": s["period"].values,
                  "dte_rms": s["dte_rms"].values,
-                 "poincare_mean": s["poincare_dte"].mean("poincare").values}
+                 "poincare_mean": s["poincare_dte"].mean("poincare").values,
+                 "poincare_std": s["poincare_dte"].std("poincare").values, "samples": 64}
              for d, s in (("up", up), ("down", down))}
     np.testing.assert_array_equal(ds["coexistence"].values,
                                   coexisting(stats["up"], stats["down"], 0.02))

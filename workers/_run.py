@@ -335,7 +335,9 @@ def run_continuation(model: str, params: dict | None, varying: dict[str, np.ndar
 
     def stats(r):
         return {"regime": r["regime"], "period": r["period"], "dte_rms": r["dte_rms"],
-                "poincare_mean": r["poincare_dte"].mean(axis=-1)}
+                "poincare_mean": r["poincare_dte"].mean(axis=-1),
+                "poincare_std": r["poincare_dte"].std(axis=-1),
+                "samples": r["poincare_dte"].shape[-1]}
 
     axis = up["regime"].ndim  # right after the chunk axes
     out = ChunkVariables({k: np.stack([up[k], down[k]], axis=axis) for k in up})

@@ -57,13 +57,25 @@ def coexisting(up: dict[str, np.ndarray], down: dict[str, np.ndarray],
                tolerance: float) -> np.ndarray:
     """Points where the up and the down sweep ended on different attractors.
 
-    ``up`` and ``down`` map ``regime``, ``period``, ``dte_rms`` and ``poincare_mean`` to arrays
-    of one shape. Two responses differ when their regime or period differ, or when either
-    statistic differs by more than ``tolerance`` (half-backlash units). Points not computed in
-    either sweep (regime < 0) are False.
+    ``up`` and ``down`` map ``regime``, ``period``, ``dte_rms``, ``poincare_mean`` and
+    ``poincare_std`` (the spread of the Poincare DTE samples) to arrays of one shape, and
+    ``samples`` to the number of Poincare samples. Two responses differ when their periods
+    differ, when their regimes differ unless both are aperiodic (period 0: quasiperiodic and
+    chaotic labels of one attractor can differ by the noise of the exponent alone), or when
+    the DTE rms or the mean Poincare DTE differ by more than ``tolerance`` plus three standard
+    errors of the mean of ``samples`` Poincare samples, ``3 sqrt((s_up^2 + s_down^2) / n)``
+    (zero for a periodic orbit sampled over whole periods, the sampling noise of a chaotic one).
+    Points not computed in either sweep (regime < 0) are False.
     """
-    differ = (up["regime"] != down["regime"]) | (up["period"] != down["period"])
+    period_u, period_d = np.asarray(up["period"]), np.asarray(down["period"])
+    aperiodic = (period_u == 0) & (period_d == 0)
+    differ = (period_u != period_d) | ((np.asarray(up["regime"]) != np.asarray(down["regime"]))
+                                       & ~aperiodic)
+    n = float(up.get("samples", 1))
+    noise = 3.0 * np.sqrt((np.asarray(up.get("poincare_std", 0.0)) ** 2
+                           + np.asarray(down.get("poincare_std", 0.0)) ** 2) / n)
     for name in ("dte_rms", "poincare_mean"):
-        differ |= np.abs(np.asarray(up[name]) - np.asarray(down[name])) > tolerance
+        gap = np.abs(np.asarray(up[name]) - np.asarray(down[name]))
+        differ |= gap > tolerance + noise
     computed = (np.asarray(up["regime"]) >= 0) & (np.asarray(down["regime"]) >= 0)
     return differ & computed

@@ -156,8 +156,9 @@ class Thresholds:
         (half-backlash units).
     coexistence_tolerance : float
         With ``direction = "both"``, the up and down responses of a point are different
-        attractors (coexistence) when their regime or period differ or their DTE rms or mean
-        Poincare DTE differ by more than this (half-backlash units).
+        attractors (coexistence) when their period (or, unless both are aperiodic, their
+        regime) differ or their DTE rms or mean Poincare DTE differ by more than this
+        (half-backlash units) plus three standard errors of the Poincare mean.
     shrink_ratio : float
         With ``converge``, a period-n label (n > 1) is still converging onto a lower period m
         (a divisor of n) when the section's distance m periods apart over the last quarter of
