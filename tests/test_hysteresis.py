@@ -206,3 +206,27 @@ def test_bad_direction_in_a_spec_file_exits_2_with_one_line(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "direction='both ways'" in proc.stderr
     assert not (tmp_path / "x.zarr").exists()  # nothing written
+
+
+def test_continuation_along_the_other_axis(tmp_path):
+    """continuation_axis = 'load': each point starts from the final state of the point below
+    it in load (same frequency), and the chunks hold whole load columns."""
+    import catalogs
+    from pipeline import SweepSpec, run_sweep
+
+    spec = SweepSpec(name="col", model="sdof", store=tmp_path / "c.zarr",
+                     initial="continuation", continuation_axis="load", direction="down",
+                     axes={"load": {"start": 0.05, "stop": 0.2, "num": 5},
+                           "mesh_frequency": {"values": [0.6, 0.9, 1.4]}},
+                     integration=dict(steps_per_period=32, transient_periods=60,
+                                      sample_periods=32, max_period=8),
+                     chunks={"mesh_frequency": 1})
+    assert spec.chunks == (5, 1) and spec.continue_along == 0
+    run_sweep(spec, workers=1, progress=False, report=False)
+    ds = catalogs.open_sweep(spec.store, "col")
+    assert catalogs.continued_axis(ds) == "load"
+    init, final = ds["initial_state"].values, ds["final_state"].values
+    # swept down in load: point i starts where point i + 1 ended
+    np.testing.assert_array_equal(init[:-1], final[1:])
+    assert not np.array_equal(init[-1], final[0])
+    assert catalogs.jump_counts(ds).dims == ("mesh_frequency",)
