@@ -1,6 +1,6 @@
 """The model equations of ``docs/model.md``: the one place they are written.
 
-Two parts:
+Three parts:
 
 * :func:`tabulate` evaluates the periodic coefficients of one point at the ``2 N`` half-step
   phases ``s_i = i / (2 N)`` of the mesh period (exact phases from the integer index), once per
