@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import os
 import re
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -272,7 +273,8 @@ def plot_regime_map(ds: xr.Dataset, path=None) -> Figure:
     return _finish(fig, path)
 
 
-def _scalar_map(ds, var, *, cmap, norm, label, what, extra_handles=()) -> Figure:
+def _scalar_map(ds, var, *, cmap, norm, label, what, extra_handles=()
+                ) -> tuple[Figure, Any, Any]:
     x, y = _axes_names(ds)
     values, meanings = _flags(ds["regime"])
     regime = _grid(ds, "regime", x, y)

@@ -61,8 +61,7 @@ def _cmd_status(args: argparse.Namespace) -> int:
     import catalogs
 
     sweeps = catalogs.list_sweeps(args.store)
-    rows = [dict(s) for s in (sweeps.to_dict("records") if hasattr(sweeps, "to_dict")
-                              else sweeps)]
+    rows = [dict(s) for s in sweeps]
     if args.sweep is not None:
         names = [r["name"] for r in rows]
         if args.sweep not in names:

@@ -42,8 +42,7 @@ def _errors(params: dict, reference: np.ndarray) -> np.ndarray:
     for steps in STEPS:
         settings = workers.Integration(
             **KERNEL_ONLY, steps_per_period=steps, transient_periods=TRANSIENT,
-                                       sample_periods=SAMPLES, max_period=4, lle=False,
-                                       spectrum_samples_per_period=8)
+            sample_periods=SAMPLES, max_period=4, lle=False, spectrum_samples_per_period=8)
         r = workers.run_point("sdof", params, integration=settings)
         errors.append(np.max(np.abs(r.poincare_dte - reference)))
     return np.array(errors)

@@ -57,8 +57,8 @@ def test_period1_poincare_matches_solve_ivp(omega, separates):
 
 def test_backside_contact_period1_matches_solve_ivp():
     """Double-sided impacts (load 0.05, e_1 0.5, Omega 0.6): tooth separation and back-side
-    contact in every mesh period. The fixed RK4 step crosses the backlash kinks, so its error is
-    larger here and falls off roughly like h^3 instead of h^4."""
+    contact in every mesh period. Steps that cross a backlash kink are redone in substeps meeting
+    at the crossing, so the error keeps falling like h^4 (observed 390x from 256 to 1024 steps)."""
     extra = {"load": 0.05, "stiffness_harmonics": (0.1,), "ste_harmonics": (0.5,)}
     m, section = _naive_section(0.6, **extra)
     assert naive.find_period(section[:, 0], 1e-8, 16) == 1
@@ -68,7 +68,7 @@ def test_backside_contact_period1_matches_solve_ivp():
     for steps in (256, 1024):
         settings = workers.Integration(
             **KERNEL_ONLY, steps_per_period=steps, transient_periods=TRANSIENT,
-                                       sample_periods=SAMPLES, max_period=16)
+            sample_periods=SAMPLES, max_period=16)
         r = workers.run_point("sdof", {**KS, "mesh_frequency": 0.6, **extra},
                               integration=settings)
         assert r.regime == "periodic" and r.period == 1
@@ -76,8 +76,8 @@ def test_backside_contact_period1_matches_solve_ivp():
         assert r.backside_fraction == pytest.approx(np.mean(x < -1.0), abs=2 / 256)
         assert r.separation_fraction == pytest.approx(np.mean(np.abs(x) < 1.0), abs=2 / 256)
         assert r.dte_rms == pytest.approx(np.std(x), rel=1e-4)
-    assert errors[0] < 1e-3  # observed 3.4e-4 at 256 steps per period
-    assert errors[1] < 1e-5  # observed 1.9e-6 at 1024
+    assert errors[0] < 2e-7  # observed 3.9e-8 at 256 steps per period
+    assert errors[1] < 1e-9  # observed 1.0e-10 at 1024: fourth order across the kinks
 
 
 @pytest.mark.parametrize("omega, period, regime", [
