@@ -216,3 +216,33 @@ def test_plan_tiles_grid_once_with_ragged_edges(tmp_path):
     keys = [c.key for c in chunks]
     assert len(set(keys)) == len(keys)
     assert keys[5] == f"gearatlas-p-{spec.fingerprint[:10]}-1-2"
+
+
+# The fingerprint that gearatlas 0.1.0 (before the convergence windows, commit 7f0db12) gave this
+# spec: a store it wrote resumes when the spec adds the settings that reproduce its behaviour.
+_OLD_SPEC = """
+[sweep]
+name = "demo"
+model = "gear6dof"
+store = "atlas.zarr"
+
+[sweep.axes]
+support_stiffness = { start = 1e8, stop = 1e10, num = 4, spacing = "log" }
+mesh_frequency = { start = 0.3, stop = 2.5, num = 6 }
+
+[sweep.params]
+friction = 0.05
+
+[sweep.integration]
+steps_per_period = 256
+transient_periods = 500
+sample_periods = 256
+"""
+_OLD_FINGERPRINT = "0ae1c823e4005ef0bfacb2bac2e5ae4a54890389cd9c274aad2d4db532aa9d8e"
+
+
+def test_a_spec_at_the_legacy_settings_keeps_the_old_fingerprint(tmp_path):
+    legacy = _OLD_SPEC + "converge = false\nadaptive_transient = false\nmarginal_sigmas = 0.0\n"
+    assert parse_spec(legacy, store=tmp_path / "a.zarr").fingerprint == _OLD_FINGERPRINT
+    # the same text without them now means the convergence defaults: another sweep
+    assert parse_spec(_OLD_SPEC, store=tmp_path / "a.zarr").fingerprint != _OLD_FINGERPRINT

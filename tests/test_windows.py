@@ -88,3 +88,26 @@ def test_converged_chunk_is_deterministic_and_independent_of_its_neighbours():
     for name, value in whole.variables().items():
         np.testing.assert_array_equal(value, getattr(again, name), err_msg=name)
     assert [REGIMES[c] for c in whole.regime[:3]] == ["periodic", "subharmonic", "chaotic"]
+
+
+def test_legacy_settings_reproduce_the_results_of_0_1_0_bit_for_bit():
+    """tests/data/results_0.1.0.npz was written by gearatlas 0.1.0 (commit 7f0db12, before the
+    convergence windows) for these points; at the settings that reproduce its behaviour the
+    current code gives the same bytes."""
+    import os
+
+    ref = np.load(os.path.join(os.path.dirname(__file__), "data", "results_0.1.0.npz"))
+    legacy = dict(steps_per_period=128, transient_periods=200, sample_periods=64,
+                  max_period=16, converge=False, adaptive_transient=False)
+    from workers import Thresholds
+
+    thr = Thresholds(marginal_sigmas=0.0)
+    g = run_chunk("gear6dof", GEAR, {"support_stiffness": np.array([1e8, 1e9, 1e10]),
+                                     "mesh_frequency": np.array([0.9, 1.4, 2.2])},
+                  integration=Integration(**legacy), thresholds=thr)
+    s = run_chunk("sdof", {"load": 0.1}, {"mesh_frequency": np.array([0.6, 1.05])},
+                  integration=Integration(**legacy), thresholds=thr, continue_along=0)
+    for prefix, res in (("gear6dof", g), ("sdof", s)):
+        for name, value in res.variables().items():
+            np.testing.assert_array_equal(value, ref[f"{prefix}/{name}"],
+                                          err_msg=f"{prefix}/{name}")
