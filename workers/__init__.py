@@ -30,6 +30,7 @@ from .analysis import (
     lyapunov_estimate,
     spectrum,
 )
+from .codes import Regime, Status
 from .parameters import (
     MODELS,
     PARAMETERS,
@@ -53,6 +54,8 @@ from .settings import (
 
 __all__ = [
     "InputError",
+    "Regime",
+    "Status",
     "MODELS",
     "PARAMETERS",
     "STIFFNESS_FORMS",

@@ -48,14 +48,14 @@ from ._model import (
     tabulate,
     tabulate_splits,
 )
-from .analysis import REGIME_CODES, STATUS_CODES
+from .codes import Regime, Status
 from .parameters import DimensionlessGroups
 from .settings import Integration, Thresholds
 
 __all__ = ["integrate_points"]
 
-_CHAOTIC = REGIME_CODES["chaotic"]
-_UNCONVERGED = STATUS_CODES["unconverged"]
+_CHAOTIC = int(Regime.CHAOTIC)
+_UNCONVERGED = int(Status.UNCONVERGED)
 
 #: Window-level metrics (one value per point) copied into the results.
 _SCALARS = ("regime", "period", "status", "lle", "lle_error", "dte_mean", "dte_rms",

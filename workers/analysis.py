@@ -11,6 +11,7 @@ import numpy as np
 from numba import njit
 
 from ._config import NJIT_FLAGS
+from .codes import NOT_COMPUTED, Regime, Status
 from .settings import Thresholds
 
 __all__ = [
@@ -28,24 +29,15 @@ __all__ = [
     "classify",
 ]
 
-REGIMES = ("periodic", "subharmonic", "quasiperiodic", "chaotic", "unbounded")
-REGIME_NOT_COMPUTED = -1
-STATUS = {
-    0: "ok",
-    1: "unsettled",
-    2: "aperiodic_stable",
-    3: "nonfinite",
-    4: "bound_exceeded",
-    5: "aperiodic_no_lle",
-    6: "unconverged",
-    7: "lle_marginal",
-}
+#: Regime names in code order, and status code -> name (from :mod:`workers.codes`).
+REGIMES = tuple(r.name.lower() for r in Regime)
+REGIME_NOT_COMPUTED = NOT_COMPUTED
+STATUS = {int(s): s.name.lower() for s in Status}
 #: Code of each regime and status name.
 REGIME_CODES = {name: code for code, name in enumerate(REGIMES)}
 STATUS_CODES = {name: code for code, name in STATUS.items()}
-STATUS_NOT_COMPUTED = -1
+STATUS_NOT_COMPUTED = NOT_COMPUTED
 N_LINES = 5
-_PERIODIC, _SUBHARMONIC, _QUASIPERIODIC, _CHAOTIC, _UNBOUNDED = range(5)
 
 
 @njit(**NJIT_FLAGS)
@@ -215,29 +207,30 @@ def classify(period: np.ndarray, loose_period: np.ndarray, lle: np.ndarray,
     status : int8 codes into :data:`STATUS`
     """
     n_points = period.shape[0]
-    regime = np.full(n_points, _QUASIPERIODIC, dtype=np.int8)
+    regime = np.full(n_points, Regime.QUASIPERIODIC, dtype=np.int8)
     status = np.zeros(n_points, dtype=np.int8)
     out_period = np.where(period > 0, period, loose_period).astype(np.int16)
     has_period = out_period > 0
-    regime[has_period] = np.where(out_period[has_period] == 1, _PERIODIC, _SUBHARMONIC)
-    status[(period == 0) & (loose_period > 0)] = 1
+    regime[has_period] = np.where(out_period[has_period] == 1, Regime.PERIODIC,
+                                  Regime.SUBHARMONIC)
+    status[(period == 0) & (loose_period > 0)] = Status.UNSETTLED
     aperiodic = ~has_period
     margin = np.maximum(thresholds.lle_zero_tolerance,
                         thresholds.lle_sigmas * np.nan_to_num(lle_error, nan=0.0))
     no_lle = aperiodic & ~np.isfinite(lle)
     chaotic = aperiodic & np.isfinite(lle) & (lle > margin)
     stable = aperiodic & np.isfinite(lle) & (lle < -margin)
-    regime[chaotic] = _CHAOTIC
-    regime[stable] = _SUBHARMONIC
-    status[stable] = 2
-    status[no_lle] = 5
+    regime[chaotic] = Regime.CHAOTIC
+    regime[stable] = Regime.SUBHARMONIC
+    status[stable] = Status.APERIODIC_STABLE
+    status[no_lle] = Status.APERIODIC_NO_LLE
     if thresholds.marginal_sigmas > 0:
         band = thresholds.marginal_sigmas * np.nan_to_num(lle_error, nan=0.0)
         near = (aperiodic & np.isfinite(lle) & (status == 0)
                 & (np.abs(np.abs(lle) - margin) < band))
-        status[near] = 7
+        status[near] = Status.LLE_MARGINAL
     blown = blowup_status != 0
-    regime[blown] = _UNBOUNDED
+    regime[blown] = Regime.UNBOUNDED
     status[blown] = blowup_status[blown]
     out_period[blown] = 0
     return regime, out_period, status
