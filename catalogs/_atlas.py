@@ -173,7 +173,8 @@ def list_sweeps(store) -> list[dict[str, Any]]:
             "name": name,
             "model": attrs.get("model"),
             "axes": S.axis_names(attrs),
-            "shape": _array_shape(path, name, "regime"),
+            "shape": (lambda shape: shape[:2] if shape else shape)(
+                _array_shape(path, name, "regime")),  # the grid (not a direction dim)
             "chunks_done": None,
             "chunks_total": None,
             "completion": None,

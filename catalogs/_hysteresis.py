@@ -38,7 +38,7 @@ def continued_axis(ds: xr.Dataset) -> str:
     before any other axis could be continued); an error for a sweep without continuation."""
     a = ds.attrs
     if not bool(a.get("continuation", False)):
-        raise InputError(f"sweep {a.get('sweep_name', '?')!r} was not computed with continuation "
+        raise InputError(f"sweep {a.get('sweep', '?')!r} was not computed with continuation "
                          "(initial = 'fixed'): it has no branches, so no jumps or hysteresis; "
                          "run it with initial = 'continuation'")
     return str(a.get("continuation_axis", "mesh_frequency"))

@@ -363,7 +363,7 @@ def counts_robust(store, name: str, variable: str = "regime") -> tuple[dict, lis
     unreadable = {d.chunk for d in damaged}
     missing = values == S.NOT_COMPUTED
     for i, j in np.argwhere(done_chunks(path, name)):
-        region = S.chunk_slices(values.shape, chunks, (int(i), int(j)))
+        region = S.chunk_slices(values.shape[:2], chunks, (int(i), int(j)))
         n = int(missing[region].sum())
         if n and (int(i), int(j)) not in unreadable:
             damaged.append(Damage(name, variable, (int(i), int(j)), (),

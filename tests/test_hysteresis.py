@@ -230,3 +230,33 @@ def test_continuation_along_the_other_axis(tmp_path):
     np.testing.assert_array_equal(init[:-1], final[1:])
     assert not np.array_equal(init[-1], final[0])
     assert catalogs.jump_counts(ds).dims == ("mesh_frequency",)
+
+
+def test_a_damaged_two_way_sweep_is_found_and_repaired(tmp_path):
+    import glob
+    import shutil
+
+    import catalogs
+    from pipeline import run_sweep
+
+    spec = _spec(tmp_path / "a.zarr")
+    run_sweep(spec, workers=1, progress=False, report=False)
+    clean = _all(spec.store)
+    assert catalogs.sweep_summary(spec.store, "res")["chunks_missing"] == 0
+    assert catalogs.list_sweeps(spec.store)[0]["shape"] == (3, 17)
+    damaged = tmp_path / "d.zarr"
+    shutil.copytree(spec.store, damaged)
+    for var in ("jump", "poincare_dte", "coexistence"):
+        victim = sorted(glob.glob(str(damaged / "res" / var / "c" / "1" / "**" / "*"),
+                                  recursive=True))[-1]
+        with open(victim, "r+b") as fh:
+            fh.truncate(5)
+    report = catalogs.verify_sweep(damaged, "res")
+    assert sorted({d.variable for d in report.damaged}) == ["coexistence", "jump",
+                                                            "poincare_dte"]
+    assert {d.chunk for d in report.damaged} == {(1, 0)}
+    run_sweep(spec.with_store(damaged), workers=1, progress=False, report=False)
+    assert not catalogs.verify_sweep(damaged, "res").damaged
+    repaired = _all(damaged)
+    for name in clean:
+        np.testing.assert_array_equal(repaired[name], clean[name], err_msg=name)
