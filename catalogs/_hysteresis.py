@@ -160,12 +160,15 @@ def hysteresis_intervals(ds: xr.Dataset, tolerance: float | None = None) -> xr.D
     other = [d for d in flag.dims if d != axis][0]
     values = flag[axis].values
     starts, stops = [], []
-    for i in range(flag.sizes[other]):
-        row = np.asarray(flag.isel({other: i}).values, dtype=bool)
-        d = np.diff(np.concatenate([[0], row.astype(int), [0]]))
-        a, b = np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
-        starts.append(values[a])
-        stops.append(values[b])
+    step = flag.chunks[flag.dims.index(other)][0] if flag.chunks else flag.sizes[other]
+    for b in range(0, flag.sizes[other], step):  # one stored row block at a time
+        block = np.asarray(flag.isel({other: slice(b, b + step)}).transpose(other, axis).values,
+                           dtype=bool)
+        for row in block:
+            d = np.diff(np.concatenate([[0], row.astype(int), [0]]))
+            a, e = np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
+            starts.append(values[a])
+            stops.append(values[e])
     width = max([len(s) for s in starts] + [1])
 
     def pad(rows):
