@@ -21,12 +21,14 @@ import numpy as np
 from numba import njit
 
 from ._config import INLINE_FLAGS, NJIT_FLAGS
-from ._model import _dte, _gear_rhs, _sdof_rhs
+from ._model import MAX_SPLITS, MAX_SUBSTEPS, _dte, _gear_rhs, _sdof_rhs
 
 STATUS_OK = 0
 STATUS_NONFINITE = 3
 STATUS_BOUND = 4
 N_STATS = 6  # sum X, sum X^2, min X, max X, steps separated, steps in back contact
+#: rows appended to each point's table: 3 per substep of each split step
+SPLIT_ROWS = 3 * MAX_SPLITS * MAX_SUBSTEPS
 
 
 @njit(**INLINE_FLAGS)
@@ -64,6 +66,13 @@ def _rk4_rows(model_id, y, table, r0, r1, r2, pp, h):
             y[d] = s2[d] + w * (q1[d] + 2.0 * q2[d] + 2.0 * q3[d] + q4[d])
 
 
+@njit(**NJIT_FLAGS)
+def _rk4_rare(model_id, y, table, r0, r1, r2, pp, h):
+    """:func:`_rk4_rows`, not inlined: the one copy that the rare substeps (at a backlash
+    crossing) share."""
+    _rk4_rows(model_id, y, table, r0, r1, r2, pp, h)
+
+
 @njit(**INLINE_FLAGS)
 def _crossed(x0, x1, skip):
     """Backlash level (+1 or -1) whose sign ``X - level`` differs between ``x0`` and ``x1``
@@ -80,7 +89,7 @@ def _crossed(x0, x1, skip):
     return 0
 
 
-@njit(**INLINE_FLAGS)
+@njit(**NJIT_FLAGS)
 def _lagrange_row(table, rm, r0, r1, r2, r3, theta, out, k):
     """Row ``k`` of ``out``: the coefficients at fraction ``theta`` of a step, interpolated
     through its start, mid and end rows ``r0``, ``r1``, ``r2`` of ``table`` (phases 0, 1/2, 1):
@@ -105,7 +114,7 @@ def _lagrange_row(table, rm, r0, r1, r2, r3, theta, out, k):
                      + l2 * table[r2, c] + l3 * table[r3, c])
 
 
-@njit(**INLINE_FLAGS)
+@njit(**NJIT_FLAGS)
 def _sub_rows(table, rm, r0, r1, r2, r3, a, b, out, k):
     """Rows ``k .. k + 2`` of ``out``: the coefficients at fractions a, (a + b) / 2, b."""
     _lagrange_row(table, rm, r0, r1, r2, r3, a, out, k)
@@ -157,20 +166,28 @@ def _crossing_step(model_id, y, ys, table, rm, r0, r1, r2, r3, pp, h, work):
     rows (:func:`_lagrange_row`: quartic, error O(h^5), inside a smooth stretch of the
     coefficients; quadratic, O(h^3), next to a switch, where the piecewise-linear exact forms
     are still reproduced exactly except for the cosine STE).
+
+    Rare, so nothing big is inlined here: the RK4 substeps go through :func:`_rk4_rare`, the
+    interpolation through :func:`_sub_rows` (row indices as variables, never literal
+    constants, so that each of them compiles once).
     """
     dim = y.shape[0]
     a = 0.0
     skip = 0
+    k0 = work.shape[0] - 6  # rows k0 .. k0 + 2 (trial substep) and k0 + 3 .. k0 + 5 of work
+    k1 = k0 + 1
+    k2 = k0 + 2
+    k3 = k0 + 3
     for it in range(3):
         # trial substep [a, 1] from ys
-        _sub_rows(table, rm, r0, r1, r2, r3, a, 1.0, work, 0)
+        _sub_rows(table, rm, r0, r1, r2, r3, a, 1.0, work, k0)
         for d in range(dim):
             y[d] = ys[d]
-        _rk4_rows(model_id, y, work, 0, 1, 2, pp, (1.0 - a) * h)
+        _rk4_rare(model_id, y, work, k0, k1, k2, pp, (1.0 - a) * h)
         if it == 2:
             return
-        x0, xd0 = _dte(model_id, ys, work, 0)
-        x1, xd1 = _dte(model_id, y, work, 2)
+        x0, xd0 = _dte(model_id, ys, work, k0)
+        x1, xd1 = _dte(model_id, y, work, k2)
         level = _crossed(x0, x1, skip)
         if level == 0:
             return
@@ -179,8 +196,8 @@ def _crossing_step(model_id, y, ys, table, rm, r0, r1, r2, r3, pp, h, work):
         b = a + u * (1.0 - a)
         if b <= a or b >= 1.0:
             return
-        _sub_rows(table, rm, r0, r1, r2, r3, a, b, work, 3)
-        _rk4_rows(model_id, ys, work, 3, 4, 5, pp, (b - a) * h)
+        _sub_rows(table, rm, r0, r1, r2, r3, a, b, work, k3)
+        _rk4_rare(model_id, ys, work, k3, k3 + 1, k3 + 2, pp, (b - a) * h)
         a = b
         skip = level
 
@@ -189,14 +206,12 @@ def _crossing_step(model_id, y, ys, table, rm, r0, r1, r2, r3, pp, h, work):
 def _step_rows(model_id, y, ys, table, r0, r1, r2, pp, h):
     """RK4 step of ``y`` (in place) over rows ``r0``, ``r1``, ``r2``, keeping its start state in
     ``ys``; True if the DTE crossed a backlash boundary ``X = +-1`` inside it (then the caller
-    redoes it with :func:`_crossing_step`: a call here would cost the hot loop reference
-    counting on every step)."""
+    redoes it with :func:`_crossing_step`)."""
     for d in range(y.shape[0]):
         ys[d] = y[d]
     _rk4_rows(model_id, y, table, r0, r1, r2, pp, h)
-    # X written out rather than read through _dte: the inlined _dte call here (and folding the
-    # three step-dispatch sites of _integrate_chunk into one inlined helper) measured 2-4x
-    # slower per point with identical results (numba 0.68)
+    # X written out rather than read through _dte: the inlined _dte call here measured slower
+    # per point with identical results (numba 0.68)
     if model_id == 0:
         x0 = ys[1] - ys[3] + ys[4] - table[r0, 3]
         x1 = y[1] - y[3] + y[4] - table[r2, 3]
@@ -206,42 +221,90 @@ def _step_rows(model_id, y, ys, table, r0, r1, r2, pp, h):
     return (x0 - 1.0) * (x1 - 1.0) < 0.0 or (x0 + 1.0) * (x1 + 1.0) < 0.0
 
 
-@njit(**INLINE_FLAGS)
-def _rk4_step(model_id, y, ys, table, i2, n2, pp, h):
-    """One classical RK4 step of ``y`` (in place), coefficients at half-step phase rows
-    ``i2``, ``i2 + 1``, ``i2 + 2``; True if the caller must redo it with :func:`_redo_step`
-    (:func:`_step_rows`)."""
-    i_end = i2 + 2
-    if i_end >= n2:
-        i_end -= n2
-    return _step_rows(model_id, y, ys, table, i2, i2 + 1, i_end, pp, h)
+@njit(**NJIT_FLAGS)
+def _redo(model_id, y, ys, table, split, i, n2, r0, r1, r2, pp, h, work, sstep):
+    """:func:`_crossing_step` for a step (or the substep of a split step, ``split``) of
+    :func:`_period` (rare, so not inlined): the quartic coefficient interpolation through
+    the neighbouring half-step rows of a plain step unless a neighbouring step is a split step
+    ``sstep``; the quadratic one for a substep of a split step (rows of its own piece)."""
+    rm = -1
+    r3 = -1
+    if not split:
+        spp = n2 // 2
+        rm = r0 - 1 if r0 > 0 else n2 - 1
+        r3 = r0 + 3 if r0 + 3 < n2 else r0 + 3 - n2
+        for k in range(sstep.shape[0]):
+            s = sstep[k]
+            if s < spp and (s == (i + spp - 1) % spp or s == (i + 1) % spp):
+                rm = -1
+    _crossing_step(model_id, y, ys, table, rm, r0, r1, r2, r3, pp, h, work)
 
 
 @njit(**NJIT_FLAGS)
-def _redo_step(model_id, y, ys, table, i2, n2, pp, h, work, sstep):
-    """:func:`_crossing_step` for the step of :func:`_rk4_step` (rare, so not inlined); the
-    quartic coefficient interpolation unless a neighbouring step is a split step ``sstep``."""
+def _period(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, record, series,
+            series_velocity, p, m0, stride, acc):
+    """One mesh period of ``y`` (in place): the one compiled copy of the step loop.
+
+    Step i takes table rows ``2 i``, ``2 i + 1``, ``2 i + 2`` (wrapping at ``n2``); a step
+    ``sstep[k]`` that contains a coefficient switch is taken as ``snsub[k]`` RK4 substeps of
+    lengths ``sfrac[k, j] * h``, substep j with the rows ``n2 + 3 (k MAX_SUBSTEPS + j)`` .. + 2
+    of its own piece. Any step or substep in which the DTE crossed a backlash boundary is
+    redone by :func:`_redo`. With ``record``, the DTE at the start of every step goes into
+    ``acc`` (sum X, sum X^2, min X, max X, steps separated, steps in back contact) and every
+    ``stride``-th one into ``series[p, m0 + i // stride]`` (and its velocity into
+    ``series_velocity`` when that has columns).
+
+    Not inlined: one call per period costs nothing next to the period's steps, and keeps the
+    compile to one copy of the RK4 step.
+    """
     spp = n2 // 2
-    i = i2 // 2
-    rm = i2 - 1 if i2 > 0 else n2 - 1
-    r2 = i2 + 2 if i2 + 2 < n2 else i2 + 2 - n2
-    r3 = i2 + 3 if i2 + 3 < n2 else i2 + 3 - n2
-    for k in range(sstep.shape[0]):
-        s = sstep[k]
-        if s < spp and (s == (i + spp - 1) % spp or s == (i + 1) % spp):
-            rm = -1
-    _crossing_step(model_id, y, ys, table, rm, i2, i2 + 1, r2, r3, pp, h, work)
-
-
-@njit(**NJIT_FLAGS)
-def _split_step(model_id, y, ys, n_sub, fraction, rows, pp, h, work):
-    """A step that contains a coefficient switch (a few per period, so not inlined): its RK4
-    substeps, of lengths ``fraction * h``, each with its own one-sided rows (start, mid, end),
-    each redone by :func:`_crossing_step` if the DTE crossed a backlash boundary inside it."""
-    for j in range(n_sub):
-        if _step_rows(model_id, y, ys, rows[j], 0, 1, 2, pp, fraction[j] * h):
-            _crossing_step(model_id, y, ys, rows[j], -1, 0, 1, 2, -1, pp, fraction[j] * h,
-                           work)
+    record_velocity = series_velocity.shape[1] > 0
+    s_sum = acc[0]
+    s_sq = acc[1]
+    s_min = acc[2]
+    s_max = acc[3]
+    n_sep = 0
+    n_back = 0
+    nxt = 0
+    for i in range(spp):
+        if record:
+            x, xd = _dte(model_id, y, table, 2 * i)
+            if i % stride == 0:
+                m = m0 + i // stride
+                series[p, m] = x
+                if record_velocity:
+                    series_velocity[p, m] = xd
+            s_sum += x
+            s_sq += x * x
+            s_min = min(s_min, x)
+            s_max = max(s_max, x)
+            if abs(x) < 1.0:
+                n_sep += 1
+            if x < -1.0:
+                n_back += 1
+        split = i == sstep[nxt]
+        n_sub = snsub[nxt] if split else 1
+        for j in range(n_sub):
+            if split:
+                r0 = n2 + 3 * (nxt * MAX_SUBSTEPS + j)
+                r2 = r0 + 2
+                hj = sfrac[nxt, j] * h
+            else:
+                r0 = 2 * i
+                r2 = r0 + 2
+                if r2 >= n2:
+                    r2 -= n2
+                hj = h
+            if _step_rows(model_id, y, ys, table, r0, r0 + 1, r2, pp, hj):
+                _redo(model_id, y, ys, table, split, i, n2, r0, r0 + 1, r2, pp, hj, work, sstep)
+        if split:
+            nxt += 1
+    acc[0] = s_sum
+    acc[1] = s_sq
+    acc[2] = s_min
+    acc[3] = s_max
+    acc[4] += n_sep
+    acc[5] += n_back
 
 
 @njit(**INLINE_FLAGS)
@@ -302,7 +365,7 @@ def _settled(y, n_used, ring, hist, counts, max_period, settle, min_transient, t
 
 
 @njit(**NJIT_FLAGS)
-def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction, split_rows,
+def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction,
                      pparams, periods, y_start, order, source, n_transient,
                      n_sample, stride, with_lle, d0,
                      adaptive, settle, min_transient, max_period, settle_tol, bound,
@@ -311,24 +374,34 @@ def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction, 
     """Integrate every point of a chunk; see :func:`workers._run.run_chunk` for the meaning.
 
     Points are processed in ``order``; point p starts from ``final[source[p]]`` when
-    ``source[p] >= 0`` (continuation) and from ``y_start[p]`` otherwise. ``split_*[p]`` are the
-    arrays of :func:`workers._model.tabulate_splits` of point p. With the LLE, the perturbed
+    ``source[p] >= 0`` (continuation) and from ``y_start[p]`` otherwise. ``tables[p]`` holds
+    the :func:`workers._model.tabulate` rows of point p followed by the ``SPLIT_ROWS`` rows of
+    :func:`workers._model.tabulate_splits` (its split steps' substeps, 3 rows each), and
+    ``split_*[p]`` its other arrays. With the LLE, the perturbed
     trajectory starts from ``perturbed[p]`` (rescaled to the distance ``d0``) where that row
     is finite, else from the state offset by ``d0`` along the diagonal, and ``perturbed[p]``
     is left holding its end state, so that a later call continuing the point continues the
     separation already aligned with the most expanding direction.
+
+    Every period of either trajectory goes through :func:`_period`, called with the same
+    argument types everywhere (``record`` a plain bool, not a literal), so that it compiles
+    once.
     """
-    n_points, n2, _ = tables.shape
+    n_points = tables.shape[0]
+    n2 = tables.shape[1] - SPLIT_ROWS
     spp = n2 // 2
     dim = y_start.shape[1]
     y = np.empty(dim)
     yp = np.empty(dim)
     ys = np.empty(dim)  # start state of the current step (backlash-crossing refinement)
     work = np.empty((6, tables.shape[2]))
+    acc = np.empty(N_STATS)
     ring = np.empty((max_period + 1, dim))
     hist = np.empty((settle + 1, max_period + 1))
     counts = np.zeros(max_period + 1, dtype=np.int64)
-    record_velocity = series_velocity.shape[1] > 0
+    on = n_points >= 0  # True and False as plain bools (literals would compile _period twice)
+    off = n_points < 0
+    per_window = spp // stride  # m0 of _period always a product: an int64, never a literal
     for q in range(order.shape[0]):
         p = order[q]
         src = source[p]
@@ -339,7 +412,6 @@ def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction, 
         sstep = split_step[p]
         snsub = split_n_sub[p]
         sfrac = split_fraction[p]
-        srows = split_rows[p]
         pr = pparams[p]
         pp = (pr[0], pr[1], pr[2], pr[3], pr[4], pr[5], pr[6], pr[7])
         h = periods[p] / spp
@@ -348,14 +420,8 @@ def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction, 
         counts[:] = 0
         n_used = 0
         while st == STATUS_OK and n_used < n_transient:
-            nxt = 0
-            for i in range(spp):
-                if i == sstep[nxt]:
-                    _split_step(model_id, y, ys, snsub[nxt], sfrac[nxt], srows[nxt], pp, h,
-                                work)
-                    nxt += 1
-                elif _rk4_step(model_id, y, ys, table, 2 * i, n2, pp, h):
-                    _redo_step(model_id, y, ys, table, 2 * i, n2, pp, h, work, sstep)
+            _period(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off, series,
+                    series_velocity, p, n_used * per_window, stride, acc)  # m0 unread
             n_used += 1
             st = _check(y, bound)
             if adaptive and st == STATUS_OK:
@@ -364,12 +430,12 @@ def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction, 
                     break
         used[p] = n_used
         # --- sampled window ----------------------------------------------------------------
-        s_sum = 0.0
-        s_sq = 0.0
-        s_min = np.inf
-        s_max = -np.inf
-        n_sep = 0
-        n_back = 0
+        acc[0] = 0.0
+        acc[1] = 0.0
+        acc[2] = np.inf
+        acc[3] = -np.inf
+        acc[4] = 0.0
+        acc[5] = 0.0
         if with_lle:
             dist = 0.0
             for d in range(dim):
@@ -386,34 +452,11 @@ def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction, 
         while st == STATUS_OK and k < n_sample:
             for d in range(dim):
                 poincare[p, k, d] = y[d]
-            nxt = 0
-            for i in range(spp):
-                x, xd = _dte(model_id, y, table, 2 * i)
-                if i % stride == 0:
-                    m = k * (spp // stride) + i // stride
-                    series[p, m] = x
-                    if record_velocity:
-                        series_velocity[p, m] = xd
-                s_sum += x
-                s_sq += x * x
-                s_min = min(s_min, x)
-                s_max = max(s_max, x)
-                if abs(x) < 1.0:
-                    n_sep += 1
-                if x < -1.0:
-                    n_back += 1
-                if i == sstep[nxt]:
-                    _split_step(model_id, y, ys, snsub[nxt], sfrac[nxt], srows[nxt], pp, h,
-                                work)
-                    if with_lle:
-                        _split_step(model_id, yp, ys, snsub[nxt], sfrac[nxt], srows[nxt], pp, h,
-                                    work)
-                    nxt += 1
-                else:
-                    if _rk4_step(model_id, y, ys, table, 2 * i, n2, pp, h):
-                        _redo_step(model_id, y, ys, table, 2 * i, n2, pp, h, work, sstep)
-                    if with_lle and _rk4_step(model_id, yp, ys, table, 2 * i, n2, pp, h):
-                        _redo_step(model_id, yp, ys, table, 2 * i, n2, pp, h, work, sstep)
+            _period(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on, series,
+                    series_velocity, p, k * per_window, stride, acc)
+            if with_lle:
+                _period(model_id, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off,
+                        series, series_velocity, p, k * per_window, stride, acc)
             st = _check(y, bound)
             if with_lle and st == STATUS_OK:
                 dist = 0.0
@@ -430,12 +473,8 @@ def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction, 
                     for d in range(dim):
                         yp[d] = y[d] + d0 * norm
             k += 1
-        stats[p, 0] = s_sum
-        stats[p, 1] = s_sq
-        stats[p, 2] = s_min
-        stats[p, 3] = s_max
-        stats[p, 4] = n_sep
-        stats[p, 5] = n_back
+        for c in range(N_STATS):
+            stats[p, c] = acc[c]
         status[p] = st
         for d in range(dim):
             final[p, d] = y[d]

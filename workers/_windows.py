@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import analysis
-from ._kernel import N_STATS, _integrate_chunk
+from ._kernel import N_STATS, SPLIT_ROWS, _integrate_chunk
 from ._model import (
     MAX_SPLITS,
     MAX_SUBSTEPS,
@@ -71,7 +71,6 @@ class _Inputs:
     split_step: np.ndarray
     split_n_sub: np.ndarray
     split_fraction: np.ndarray
-    split_rows: np.ndarray
     pparams: np.ndarray
     periods: np.ndarray
 
@@ -80,18 +79,18 @@ def _tabulate(model: str, groups: list[DimensionlessGroups], spp: int) -> _Input
     n = len(groups)
     inp = _Inputs(
         model_id=MODEL_IDS[model],
-        tables=np.empty((n, 2 * spp, N_COEF)),
+        # the table rows, then the rows of the split steps' substeps (3 each)
+        tables=np.zeros((n, 2 * spp + SPLIT_ROWS, N_COEF)),
         split_step=np.empty((n, MAX_SPLITS + 1), dtype=np.int64),
         split_n_sub=np.empty((n, MAX_SPLITS), dtype=np.int64),
         split_fraction=np.empty((n, MAX_SPLITS, MAX_SUBSTEPS)),
-        split_rows=np.empty((n, MAX_SPLITS, MAX_SUBSTEPS, 3, N_COEF)),
         pparams=np.empty((n, N_POINT_PARAMS)),
         periods=np.empty(n),
     )
     for i, g in enumerate(groups):
-        inp.tables[i] = tabulate(g, spp)
-        (inp.split_step[i], inp.split_n_sub[i], inp.split_fraction[i],
-         inp.split_rows[i]) = tabulate_splits(g, spp)
+        inp.tables[i, :2 * spp] = tabulate(g, spp)
+        inp.split_step[i], inp.split_n_sub[i], inp.split_fraction[i], rows = tabulate_splits(g, spp)
+        inp.tables[i, 2 * spp:] = rows.reshape(SPLIT_ROWS, N_COEF)
         inp.pparams[i] = point_parameters(g)
         inp.periods[i] = 2.0 * math.pi / g.mesh_frequency
     return inp
@@ -128,13 +127,18 @@ def _run_kernel(inp: _Inputs, buf: _Buffers, integration: Integration, threshold
     buf.clear(order)
     with_lle = integration.lle if with_lle is None else with_lle
     spp = integration.steps_per_period
+    # every argument with one fixed type (Python int, float and bool; C-contiguous int64 and
+    # float64 arrays), so that the kernel is compiled for one signature only
     _integrate_chunk(
-        inp.model_id, inp.tables, inp.split_step, inp.split_n_sub, inp.split_fraction,
-        inp.split_rows, inp.pparams, inp.periods, y_start, order, source,
-        n_transient, integration.sample_periods, spp // integration.spectrum_samples_per_period,
-        with_lle, integration.lle_perturbation, integration.adaptive_transient,
-        integration.settle_periods, integration.min_transient_periods,
-        integration.max_period, thresholds.period_tolerance, thresholds.blowup_bound,
+        int(inp.model_id), inp.tables, inp.split_step, inp.split_n_sub, inp.split_fraction,
+        inp.pparams, inp.periods, np.ascontiguousarray(y_start, dtype=np.float64),
+        np.ascontiguousarray(order, dtype=np.int64), np.ascontiguousarray(source, dtype=np.int64),
+        int(n_transient), int(integration.sample_periods),
+        int(spp // integration.spectrum_samples_per_period), bool(with_lle),
+        float(integration.lle_perturbation), bool(integration.adaptive_transient),
+        int(integration.settle_periods), int(integration.min_transient_periods),
+        int(integration.max_period), float(thresholds.period_tolerance),
+        float(thresholds.blowup_bound),
         buf.initial, buf.poincare, buf.series, buf.series_velocity, buf.stats, buf.lle_log,
         buf.final, buf.perturbed, buf.used, buf.blow)
 
