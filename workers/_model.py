@@ -13,7 +13,9 @@ Two parts:
   ``s = eps - 1`` and at ``s = 0``, the pitch point): such a step is integrated as RK4 substeps
   that end at the switch, each with the coefficients of its own side, so that RK4 keeps its
   order (a step straddling a jump converges only at first order).
-* :func:`_gear_rhs` and :func:`_sdof_rhs`, the dimensionless right-hand sides (numba, inlined).
+* :func:`_gear_rhs` and :func:`_sdof_rhs`, the dimensionless right-hand sides (numba; compiled
+  once each and inlined by LLVM into the RK4 step, which is cheaper to compile than numba's
+  IR inlining and as fast).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._config import INLINE_FLAGS
+from ._config import INLINE_FLAGS, NJIT_FLAGS
 from .parameters import DimensionlessGroups
 
 MODEL_IDS = {"gear6dof": 0, "sdof": 1}
@@ -284,7 +286,7 @@ def _dte(model_id, y, table, row):
     return y[0], y[1]
 
 
-@njit(**INLINE_FLAGS)
+@njit(**NJIT_FLAGS)
 def _gear_rhs(y, table, row, pp):
     """gear6dof right-hand side (docs/model.md, 'Dimensionless form') as a tuple.
 
@@ -311,7 +313,7 @@ def _gear_rhs(y, table, row, pp):
     )
 
 
-@njit(**INLINE_FLAGS)
+@njit(**NJIT_FLAGS)
 def _sdof_rhs(y, table, row, pp):
     """sdof (Kahraman-Singh) right-hand side: X'' = FT + forcing - 2 zeta X' - kappa f(X)."""
     x = y[0]
