@@ -5,39 +5,56 @@ Writing (used by ``pipeline``): :func:`create_sweep`, :func:`open_writer`, :func
 :func:`completed_chunks`, :func:`sweep_lock`. Reading: :func:`open_sweep`, :func:`open_atlas`,
 :func:`list_sweeps`, :func:`sweep_summary` and the regime helpers. Plots return the
 :class:`matplotlib.figure.Figure` and write PNG, SVG or PDF when given a path.
+
+Importing the package is cheap: each name is imported from its module (xarray and zarr for
+the atlas, dask for writing, matplotlib for the plots) on first use.
 """
 
-from ._atlas import (
-    frequency_axis,
-    list_sweeps,
-    open_atlas,
-    open_sweep,
-    regime_boundaries,
-    regime_counts,
-    regime_labels,
-    select_line,
-    status_counts,
-    sweep_settings,
-    sweep_summary,
-)
-from ._plots import (
-    REGIME_COLORS,
-    plot_bifurcation,
-    plot_lle_map,
-    plot_period_map,
-    plot_point,
-    plot_regime_map,
-    plot_separation_map,
-)
+import importlib
+
 from ._schema import NOT_COMPUTED, NOT_COMPUTED_LABEL, SCHEMA_VERSION, VARIABLES
-from ._store import (
-    SweepWriter,
-    completed_chunks,
-    create_sweep,
-    open_writer,
-    sweep_lock,
-    write_chunk,
-)
+
+#: public name -> the module that defines it (imported on first use, see ``__getattr__``)
+_LAZY = {
+    "frequency_axis": "._atlas",
+    "list_sweeps": "._atlas",
+    "open_atlas": "._atlas",
+    "open_sweep": "._atlas",
+    "regime_boundaries": "._atlas",
+    "regime_counts": "._atlas",
+    "regime_labels": "._atlas",
+    "select_line": "._atlas",
+    "status_counts": "._atlas",
+    "sweep_settings": "._atlas",
+    "sweep_summary": "._atlas",
+    "REGIME_COLORS": "._plots",
+    "plot_bifurcation": "._plots",
+    "plot_lle_map": "._plots",
+    "plot_period_map": "._plots",
+    "plot_point": "._plots",
+    "plot_regime_map": "._plots",
+    "plot_separation_map": "._plots",
+    "SweepWriter": "._store",
+    "completed_chunks": "._store",
+    "create_sweep": "._store",
+    "open_writer": "._store",
+    "sweep_lock": "._store",
+    "write_chunk": "._store",
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value  # later look-ups skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])
+
 
 __all__ = [
     "SCHEMA_VERSION",

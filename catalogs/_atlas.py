@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import types
 import warnings
 from typing import Any
 
@@ -33,7 +34,7 @@ __all__ = [
 ]
 
 
-def open_sweep(store, name: str) -> xr.Dataset:
+def open_sweep(store, name: str, *, chunks: Any = "auto") -> xr.Dataset:
     """Open sweep ``name`` of ``store`` as a lazy (dask-backed) :class:`xarray.Dataset`.
 
     A partly written sweep opens too: its points that are not computed yet read as the fill
@@ -46,6 +47,9 @@ def open_sweep(store, name: str) -> xr.Dataset:
         A gearatlas store directory.
     name : str
         The sweep (group) name.
+    chunks : optional
+        As for :func:`xarray.open_zarr`: the default ``"auto"`` gives dask arrays of the stored
+        chunks; ``None`` lazily loaded numpy-backed variables, without importing dask.
 
     Returns
     -------
@@ -67,7 +71,7 @@ def open_sweep(store, name: str) -> xr.Dataset:
     path = check_store(store)
     attrs = sweep_group_attrs(path, name)
     check_schema(path, name, attrs)
-    return _user_view(xr.open_zarr(path, group=name, consolidated=False))
+    return _user_view(xr.open_zarr(path, group=name, consolidated=False, chunks=chunks))
 
 
 def _user_view(ds: xr.Dataset) -> xr.Dataset:
@@ -383,34 +387,73 @@ def select_line(ds: xr.Dataset, value: float, *, axis: str | None = None) -> xr.
     return ds.isel({axis: i})
 
 
-def sweep_summary(store, name: str) -> dict[str, Any]:
-    """Everything ``gearatlas inspect`` prints about a sweep, as a dict."""
-    ds = open_sweep(store, name)
+class _Stored:
+    """A stored flag variable as :func:`_counts` reads it (``name``, ``attrs``, ``values``),
+    straight from zarr: its attributes as :func:`open_sweep` shows them."""
+
+    def __init__(self, group, name: str, model: str):
+        array = group[name]
+        stored = dict(array.attrs)
+        self.name = name
+        self.attrs = S.variable_attrs(name, model)
+        for key in ("flag_values", "flag_meanings"):  # the store's own codes, as in _user_view
+            if key in stored:
+                self.attrs[key] = stored[key]
+        self.values = np.asarray(array[...])
+
+
+def _open_group(store, name: str):
+    """The checked sweep group, its attributes as :func:`open_sweep` shows them, the store
+    path and the group's zarr handle (read with zarr alone: no xarray, dask or pandas work)."""
     path = check_store(store)
+    attrs = sweep_group_attrs(path, name)
+    check_schema(path, name, attrs)
+    group = zarr.open_group(path, path=name, mode="r", use_consolidated=False)
+    return path, S.dataset_attrs(dict(attrs)), group
+
+
+def stored_counts(store, name: str, variable: str = "regime") -> dict[str, int]:
+    """:func:`regime_counts` (or :func:`status_counts`, ``variable="status"``) of a sweep in a
+    store, read with zarr alone (what ``gearatlas status`` prints)."""
+    _, attrs, group = _open_group(store, name)
+    return _counts(_Stored(group, variable, attrs["model"]))
+
+
+def sweep_summary(store, name: str) -> dict[str, Any]:
+    """Everything ``gearatlas inspect`` prints about a sweep, as a dict.
+
+    Read with zarr alone (no xarray dataset): the same values :func:`open_sweep` would show.
+    """
+    path, attrs, group = _open_group(store, name)
     done, total = _completion(path, name)
     axes = []
-    for a in S.axis_names(ds.attrs):
-        c = ds[a]
-        axes.append({"name": a, "size": int(c.size), "min": float(c.min()),
-                     "max": float(c.max()), "spacing": c.attrs.get("spacing"),
-                     "units": c.attrs.get("units")})
-    regime = ds["regime"].load()
-    settings = sweep_settings(ds)
+    for a in S.axis_names(attrs):
+        c = group[a]
+        values = np.asarray(c[...])
+        shown = dict(c.attrs)
+        if a in workers.PARAMETERS:
+            shown = S.axis_attrs(a, shown.get("spacing", "list"))
+        axes.append({"name": a, "size": int(values.size), "min": float(values.min()),
+                     "max": float(values.max()), "spacing": shown.get("spacing"),
+                     "units": shown.get("units")})
+    model = attrs["model"]
+    regime = _Stored(group, "regime", model)
+    settings = sweep_settings(types.SimpleNamespace(attrs=attrs))
     return {
         "name": name,
-        "model": ds.attrs["model"],
-        "created": ds.attrs.get("created"),
-        "gearatlas_version": ds.attrs.get("gearatlas_version"),
-        "schema_version": ds.attrs.get("schema_version"),
-        "fingerprint": ds.attrs.get("spec_fingerprint"),
+        "model": model,
+        "created": attrs.get("created"),
+        "gearatlas_version": attrs.get("gearatlas_version"),
+        "schema_version": attrs.get("schema_version"),
+        "fingerprint": attrs.get("spec_fingerprint"),
         "axes": axes,
-        "chunk_shape": tuple(ds.attrs["chunk_shape"]),
+        "chunk_shape": tuple(attrs["chunk_shape"]),
         "chunks_done": done,
         "chunks_total": total,
         "chunks_missing": total - done,
-        "points_total": int(regime.size),
-        "regime_counts": regime_counts(regime),
-        "status_counts": status_counts(ds["status"].load()),
+        "points_total": int(regime.values.size),
+        "regime_counts": _counts(regime),
+        "status_counts": _counts(_Stored(group, "status", model)),
         "continuation": settings["continuation"],
         "params": settings["params"],
         "integration": settings["integration"].as_dict(),

@@ -17,7 +17,6 @@ import warnings
 from datetime import UTC, datetime
 from typing import Any
 
-import dask.array as da
 import numpy as np
 import xarray as xr
 import zarr
@@ -331,6 +330,8 @@ def _attr_value(v: Any) -> Any:
 
 def _template(name, axes, spacing, chunks, model, params, integration, thresholds,
               continuation, spec_text, fingerprint):
+    import dask.array as da  # here: reading a store (list, inspect, status) needs no dask
+
     dims = tuple(axes)
     shape = tuple(len(v) for v in axes.values())
     extra = S.extra_dim_sizes(model, integration)

@@ -54,9 +54,9 @@ def _cmd_submit(args: argparse.Namespace) -> int:
 
 
 def _cmd_status(args: argparse.Namespace) -> int:
-    import catalogs
+    from catalogs._atlas import list_sweeps, stored_counts  # zarr only: starts at once
 
-    sweeps = catalogs.list_sweeps(args.store)
+    sweeps = list_sweeps(args.store)
     rows = [dict(s) for s in (sweeps.to_dict("records") if hasattr(sweeps, "to_dict")
                               else sweeps)]
     if args.sweep is not None:
@@ -71,7 +71,7 @@ def _cmd_status(args: argparse.Namespace) -> int:
     for row in rows:
         name = row["name"]
         done, total = int(row["chunks_done"]), int(row["chunks_total"])
-        counts = catalogs.regime_counts(catalogs.open_sweep(args.store, name))
+        counts = stored_counts(args.store, name)
         shown = ", ".join(f"{k} {int(counts.get(k, 0))}" for k in REGIMES)
         missing = int(counts.get("not_computed", 0))
         state = "complete" if done == total else f"{total - done} chunks missing"

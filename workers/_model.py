@@ -26,18 +26,13 @@ import numpy as np
 from numba import njit
 
 from ._config import INLINE_FLAGS, NJIT_FLAGS
-from .parameters import DimensionlessGroups
+from .parameters import STATE_NAMES, STATE_SIZE, DimensionlessGroups  # noqa: F401
 
 MODEL_IDS = {"gear6dof": 0, "sdof": 1}
-STATE_SIZE = {"gear6dof": 10, "sdof": 2}
 N_COEF = 5
 N_POINT_PARAMS = 8
 MAX_SPLITS = 4  # steps per period that contain a coefficient switch (at most 3 switches)
 MAX_SUBSTEPS = 4  # RK4 substeps of one such step
-STATE_NAMES = {
-    "gear6dof": ("u1", "v1", "u2", "v2", "p", "du1", "dv1", "du2", "dv2", "dp"),
-    "sdof": ("x", "dx"),
-}
 
 
 def _cos_sin_table(steps_per_period: int, j: int) -> tuple[np.ndarray, np.ndarray]:

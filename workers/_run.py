@@ -1,4 +1,8 @@
-"""Typed layer over the kernel: validate, tabulate, allocate, integrate, analyse, classify."""
+"""Typed layer over the kernel: validate, tabulate, allocate, integrate, analyse, classify.
+
+Importing this module does not import numba: the model (:mod:`workers._model`) and the kernel
+driver are imported by the functions that need them, so that the command line starts at once.
+"""
 
 from __future__ import annotations
 
@@ -9,15 +13,11 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ._errors import InputError
-from ._model import (
-    STATE_NAMES,
-    STATE_SIZE,
-    initial_state,
-)
-from ._windows import integrate_points
 from .analysis import REGIMES, STATUS
 from .parameters import (
     PARAMETERS,
+    STATE_NAMES,
+    STATE_SIZE,
     DimensionlessGroups,
     dimensionless_groups,
     parameter_names,
@@ -198,11 +198,15 @@ def _integrate(model: str, groups: list[DimensionlessGroups], integration: Integ
                thresholds: Thresholds, order: np.ndarray, source: np.ndarray,
                y_start: np.ndarray, velocity: bool):
     """Run the kernel on flat points and analyse; returns a dict of flat arrays."""
+    from ._windows import integrate_points
+
     return integrate_points(model, groups, integration, thresholds, order, source, y_start,
                             velocity)
 
 
 def _start_states(groups, initial_states):
+    from ._model import initial_state
+
     dim = len(initial_state(groups[0]))
     if initial_states is None:
         return np.array([initial_state(g) for g in groups]).reshape(len(groups), dim)

@@ -27,6 +27,13 @@ __all__ = [
 ]
 
 MODELS = ("gear6dof", "sdof")
+#: first-order state components of each model, in state order (dimensionless); here rather than
+#: in :mod:`workers._model` (which re-exports them) so that reading a store needs no numba
+STATE_NAMES = {
+    "gear6dof": ("u1", "v1", "u2", "v2", "p", "du1", "dv1", "du2", "dv2", "dp"),
+    "sdof": ("x", "dx"),
+}
+STATE_SIZE = {m: len(names) for m, names in STATE_NAMES.items()}
 STIFFNESS_FORMS = ("rectangular", "fourier", "harmonic")
 
 
