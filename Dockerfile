@@ -16,9 +16,10 @@ COPY catalogs ./catalogs
 COPY examples ./examples
 # bokeh only for the scheduler's dashboard (not a dependency of the package itself)
 RUN pip install . "bokeh>=3.1" && mkdir -p /data
-# compile the numba kernel once into NUMBA_CACHE_DIR, so a worker's first task does not spend
-# ~10 s compiling (a host with another CPU model recompiles once)
-RUN python -c "from workers import Integration, run_point; run_point('sdof', integration=Integration(steps_per_period=8, transient_periods=1, sample_periods=2, max_period=1))"
+# compile the numba kernel once into NUMBA_CACHE_DIR (everything a sweep needs), so that no
+# container compiles it again (a host with another CPU model recompiles once per cache dir;
+# workers sharing a cache volume compile once between them: a file lock in the cache dir)
+RUN gearatlas warmup
 
 # the client writes the atlas here (a named volume shared by the services)
 VOLUME ["/data"]

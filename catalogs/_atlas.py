@@ -10,14 +10,16 @@ import warnings
 from typing import Any
 
 import numpy as np
-import xarray as xr
 import zarr
 
 import workers
 from workers import InputError
 
 from . import _schema as S
+from ._lazy import LazyModule
 from ._store import check_schema, check_store, sweep_group_attrs, sweep_names
+
+xr = LazyModule("xarray")  # imported by the functions that build datasets
 
 __all__ = [
     "open_sweep",

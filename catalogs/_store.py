@@ -18,7 +18,6 @@ from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
-import xarray as xr
 import zarr
 from zarr.core.sync import sync as zarr_sync  # zarr's own event loop and thread
 
@@ -26,6 +25,9 @@ import workers
 from workers import InputError
 
 from . import _schema as S
+from ._lazy import LazyModule
+
+xr = LazyModule("xarray")  # imported by the functions that build datasets
 
 __all__ = ["create_sweep", "open_writer", "SweepWriter", "write_chunk", "completed_chunks",
            "sweep_lock"]

@@ -49,6 +49,18 @@ def _cmd_point(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_warmup(args: argparse.Namespace) -> int:
+    from workers import warmup
+
+    done = warmup()
+    if done["compiled"]:
+        print(f"compiled the kernel in {done['seconds']:.1f} s into {done['cache_dir']}")
+    else:
+        print(f"the kernel is already compiled in {done['cache_dir']} (loaded in "
+              f"{done['seconds']:.1f} s)")
+    return 0
+
+
 def _version() -> str:
     try:
         return importlib.metadata.version("gearatlas")
@@ -105,6 +117,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE", help="write time history, phase portrait, Poincare "
                    "map and spectrum to FILE (.png, .svg or .pdf)")
     p.set_defaults(func=_cmd_point)
+
+    p = sub.add_parser("warmup", help="compile the kernel now (once per machine)",
+                       description="Compile (or load) everything a sweep needs into numba's "
+                       "cache (NUMBA_CACHE_DIR, or __pycache__ beside the sources), so that "
+                       "the first sweep on this machine starts at once; processes sharing the "
+                       "cache compile once.")
+    p.set_defaults(func=_cmd_warmup)
 
     # submit, status, cluster (pipeline) and list, inspect, plot (catalogs)
     pipeline_commands.register(sub)

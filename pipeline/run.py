@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from workers import REGIMES, InputError
+from workers._compile import COMPILE_MESSAGE
 
 from .plan import Chunk, plan_chunks
 from .spec import SweepSpec, load_spec
@@ -255,6 +256,17 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
     return summary
 
 
+def _workers_must_compile(client) -> bool:
+    """True if a worker's numba cache lacks the kernel (its first task compiles it, once per
+    cache directory: :func:`workers._compile.ensure_compiled`)."""
+    from workers._compile import kernel_cached
+
+    try:
+        return not all(client.run(kernel_cached).values())
+    except Exception:  # e.g. workers of another gearatlas version: nothing to say
+        return False
+
+
 def _stream(client, spec: SweepSpec, todo: list[Chunk], writer, summary: SweepSummary, *,
             progress: bool, max_in_flight: int | None, after_write) -> None:
     """Submit ``todo`` keeping at most ``max_in_flight`` chunks pending; write each as it lands.
@@ -299,6 +311,10 @@ def _stream(client, spec: SweepSpec, todo: list[Chunk], writer, summary: SweepSu
     bar = tqdm(total=spec.size, initial=spec.size - sum(c.size for c in todo), unit="pt",
                desc=spec.name, file=sys.stderr, disable=not progress, dynamic_ncols=True,
                smoothing=0.05)
+    compiling = progress and _workers_must_compile(client)
+    if compiling:  # the first tasks wait for it: say so rather than sit at 0 %
+        bar.set_description_str(f"{spec.name}: {COMPILE_MESSAGE}")
+        bar.refresh()
     try:
         top_up()
         for future in queue:
@@ -321,6 +337,9 @@ def _stream(client, spec: SweepSpec, todo: list[Chunk], writer, summary: SweepSu
                     f"retries: {type(exc).__name__}: {exc}; the chunks already stored are "
                     "kept, rerun the same command to resume") from exc
             future.release()
+            if compiling:
+                compiling = False
+                bar.set_description_str(spec.name, refresh=False)
             writer.write(chunk.index, result)
             counts += _count_regimes(result.regime)
             del result

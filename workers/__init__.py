@@ -1,9 +1,11 @@
 """gearatlas workers: the model, the compiled integrator, analysis and the classifier.
 
 What a dask worker runs for one chunk of grid points (:func:`run_chunk`), and the same for one
-point for inspection (:func:`run_point`). No dask here.
+point for inspection (:func:`run_point`). No dask here; numba is imported on the first
+integration (:func:`warmup` compiles the kernel ahead of time, once per numba cache directory).
 """
 
+from ._compile import warmup
 from ._errors import InputError
 from ._run import ChunkResult, PointResult, run_chunk, run_point, state_names, state_size
 from .analysis import (
@@ -77,4 +79,5 @@ __all__ = [
     "run_point",
     "state_size",
     "state_names",
+    "warmup",
 ]

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import analysis
+from . import _compile, analysis
 from ._kernel import N_STATS, SPLIT_ROWS, _integrate_chunk
 from ._model import (
     MAX_SPLITS,
@@ -124,7 +124,15 @@ def _run_kernel(inp: _Inputs, buf: _Buffers, integration: Integration, threshold
                 n_transient: int, with_lle: bool | None = None) -> None:
     if not order.size:
         return
+    _compile.ensure_compiled()  # the first call of a process: compiled once per cache dir
     buf.clear(order)
+    _call_kernel(inp, buf, integration, thresholds, order, source, y_start, n_transient,
+                 with_lle)
+
+
+def _call_kernel(inp: _Inputs, buf: _Buffers, integration: Integration,
+                 thresholds: Thresholds, order: np.ndarray, source: np.ndarray,
+                 y_start: np.ndarray, n_transient: int, with_lle: bool | None = None) -> None:
     with_lle = integration.lle if with_lle is None else with_lle
     spp = integration.steps_per_period
     # every argument with one fixed type (Python int, float and bool; C-contiguous int64 and
