@@ -108,3 +108,15 @@ def test_convergence_table(tmp_path):
             c = g[side]
             assert sum(map(sum, c["confusion"])) == c["points"]  # every point counted once
             assert c["wrong"] == c["points"] - sum(c["confusion"][i][i] for i in range(5))
+
+
+def test_startup_table(tmp_path):
+    _run("startup.py", tmp_path)
+    md, doc = _doc(tmp_path, "startup")
+    fig = doc["figures"]
+    assert fig["rounds"] == 1 and fig["old"] is None  # the smoke run measures this tree only
+    new = fig["new"]
+    for key in ("`gearatlas --help`", "`gearatlas list STORE`", "first_chunk_warm",
+                "kernel_ms"):
+        assert len(new[key]) == 1 and 0 < new[key][0] < 120, key
+    assert "| `gearatlas --help`, wall (s) |" in md and "first stored chunk, warm cache" in md
