@@ -357,7 +357,12 @@ def _settled(y, n_used, ring, hist, counts, max_period, settle, min_transient, t
         if counts[n] >= max(settle, 2 * n):
             stationary = True
             for m in range(1, n):
-                if n % m == 0 and hist[hslot, m] < 0.9 * hist[:, m].max():
+                if n % m:
+                    continue
+                largest = hist[0, m]  # the column's max, a loop (np.max compiles 3 functions)
+                for r in range(1, n_hist):
+                    largest = max(largest, hist[r, m])
+                if hist[hslot, m] < 0.9 * largest:
                     stationary = False
             if stationary:
                 return True
