@@ -311,12 +311,13 @@ def _stream(client, spec: SweepSpec, todo: list[Chunk], writer, summary: SweepSu
     bar = tqdm(total=spec.size, initial=spec.size - sum(c.size for c in todo), unit="pt",
                desc=spec.name, file=sys.stderr, disable=not progress, dynamic_ncols=True,
                smoothing=0.05)
-    compiling = progress and _workers_must_compile(client)
-    if compiling:  # the first tasks wait for it: say so rather than sit at 0 %
-        bar.set_description_str(f"{spec.name}: {COMPILE_MESSAGE}")
-        bar.refresh()
+    compiling = False
     try:
         top_up()
+        # asked once the first tasks are on their way (the answer takes the workers a moment)
+        compiling = progress and _workers_must_compile(client)
+        if compiling:  # the first tasks wait for it: say so rather than sit at 0 %
+            bar.set_description_str(f"{spec.name}: {COMPILE_MESSAGE}")
         for future in queue:
             chunk = in_flight.pop(future.key)
             try:
