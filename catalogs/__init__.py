@@ -12,10 +12,12 @@ the atlas, dask for writing, matplotlib for the plots) on first use.
 
 import importlib
 
-from ._schema import NOT_COMPUTED, NOT_COMPUTED_LABEL, SCHEMA_VERSION, VARIABLES
-
 #: public name -> the module that defines it (imported on first use, see ``__getattr__``)
 _LAZY = {
+    "NOT_COMPUTED": "._schema",
+    "NOT_COMPUTED_LABEL": "._schema",
+    "SCHEMA_VERSION": "._schema",
+    "VARIABLES": "._schema",
     "frequency_axis": "._atlas",
     "list_sweeps": "._atlas",
     "open_atlas": "._atlas",

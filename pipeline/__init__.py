@@ -8,9 +8,28 @@ Examples
 >>> summary = run_sweep(load_spec("examples/demo.toml"))  # doctest: +SKIP
 """
 
-from .plan import Chunk, plan_chunks
-from .run import SweepSummary, run_sweep
-from .spec import Axis, SweepSpec, load_spec, parse_spec
+import importlib
+
+#: public name -> its module, imported on first use (``pipeline.cli`` starts without numpy)
+_LAZY = {
+    "Chunk": ".plan", "plan_chunks": ".plan",
+    "SweepSummary": ".run", "run_sweep": ".run",
+    "Axis": ".spec", "SweepSpec": ".spec", "load_spec": ".spec", "parse_spec": ".spec",
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])
+
 
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "plan_chunks", "run_sweep", "Axis", "Chunk",
            "SweepSummary"]

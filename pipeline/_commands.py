@@ -7,9 +7,9 @@ import signal
 import sys
 import threading
 
-from workers import REGIMES, InputError
+from workers import InputError
 
-from .run import default_workers
+from ._cores import default_workers
 
 __all__ = ["register"]
 
@@ -55,6 +55,7 @@ def _cmd_submit(args: argparse.Namespace) -> int:
 
 def _cmd_status(args: argparse.Namespace) -> int:
     from catalogs._atlas import list_sweeps, stored_counts  # zarr only: starts at once
+    from workers import REGIMES
 
     sweeps = list_sweeps(args.store)
     rows = [dict(s) for s in (sweeps.to_dict("records") if hasattr(sweeps, "to_dict")

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib.metadata
 import json
 import os
 import sys
@@ -31,9 +30,12 @@ def _parse_sets(items: list[str] | None) -> dict[str, str]:
 
 
 def _cmd_point(args: argparse.Namespace) -> int:
-    from workers import run_point, split_settings
+    from workers import resolve_parameters, split_settings
 
     params, integration, thresholds = split_settings(_parse_sets(args.set))
+    resolve_parameters(args.model, params)  # bad input fails here, before numpy and numba
+    from workers import run_point
+
     result = run_point(args.model, params, integration=integration, thresholds=thresholds,
                        trajectory=bool(args.plot))
     if args.plot:
@@ -62,10 +64,21 @@ def _cmd_warmup(args: argparse.Namespace) -> int:
 
 
 def _version() -> str:
+    import importlib.metadata
+
     try:
         return importlib.metadata.version("gearatlas")
     except importlib.metadata.PackageNotFoundError:  # run from a source tree, not installed
         return "unknown (not installed)"
+
+
+class _VersionAction(argparse.Action):
+    """``--version``, reading the installed version only when asked (importlib.metadata costs
+    the other commands' start-up)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"gearatlas {_version()}")
+        parser.exit()
 
 
 def _shown(value) -> str:
@@ -102,7 +115,8 @@ def point_help_epilog() -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gearatlas", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="version", version=f"gearatlas {_version()}")
+    parser.add_argument("--version", action=_VersionAction, nargs=0,
+                        help="show program's version number and exit")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("point", help="integrate and classify one grid point",

@@ -20,6 +20,7 @@ import numpy as np
 from workers import REGIMES, InputError
 from workers._compile import COMPILE_MESSAGE
 
+from ._cores import default_workers
 from .plan import Chunk, plan_chunks
 from .spec import SweepSpec, load_spec
 
@@ -110,14 +111,6 @@ CLUSTER_CONFIG = {
     "distributed.admin.system-monitor.interval": "1s",
     "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": 32 * 1024 * 1024,
 }
-
-
-def default_workers() -> int:
-    """Worker processes of an embedded cluster by default: one per core this process may use."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
 
 
 def local_cluster(n_workers: int = 2, **kwargs: Any):

@@ -188,6 +188,8 @@ def test_help_errors_and_store_commands_import_no_heavy_module(tmp_path):
         # that of a store path) need no store library at all
         unused = {"xarray", "pandas"} if store_command else {"xarray", "zarr", "pandas"}
         assert not modules & unused, (args, sorted(modules & unused))
+        if args[-1] == "--help" or args[0] == "point":  # not even numpy
+            assert "numpy" not in modules, args
     # what a plot or a point does need still comes in
     done, modules = _imported(["point", "--model", "sdof", "--json"], tmp_path)
     assert done.returncode == 0 and "numba" in modules and "matplotlib" not in modules

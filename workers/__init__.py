@@ -5,23 +5,10 @@ point for inspection (:func:`run_point`). No dask here; numba is imported on the
 integration (:func:`warmup` compiles the kernel ahead of time, once per numba cache directory).
 """
 
+import importlib
+
 from ._compile import warmup
 from ._errors import InputError
-from ._run import ChunkResult, PointResult, run_chunk, run_point, state_names, state_size
-from .analysis import (
-    N_LINES,
-    REGIME_CODES,
-    REGIME_NOT_COMPUTED,
-    REGIMES,
-    STATUS,
-    STATUS_CODES,
-    STATUS_NOT_COMPUTED,
-    classify,
-    dominant_lines,
-    find_period,
-    lyapunov_estimate,
-    spectrum,
-)
 from .parameters import (
     MODELS,
     PARAMETERS,
@@ -42,6 +29,30 @@ from .settings import (
     canonical_settings,
     split_settings,
 )
+
+#: public name -> the module that defines it, imported on first use (numpy, and numba for the
+#: kernel, only when a result or the analysis is asked for: the command line starts at once)
+_LAZY = {
+    **dict.fromkeys(("ChunkResult", "PointResult", "run_chunk", "run_point", "state_names",
+                     "state_size"), "._run"),
+    **dict.fromkeys(("N_LINES", "REGIME_CODES", "REGIME_NOT_COMPUTED", "REGIMES", "STATUS",
+                     "STATUS_CODES", "STATUS_NOT_COMPUTED", "classify", "dominant_lines",
+                     "find_period", "lyapunov_estimate", "spectrum"), ".analysis"),
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])
+
 
 __all__ = [
     "InputError",
