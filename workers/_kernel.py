@@ -11,6 +11,14 @@ so that RK4 keeps its fourth order across the jumps. A step (or substep) in whic
 transmission error crosses a backlash boundary ``X = +-1``, where the slope of the backlash force
 jumps, is redone as RK4 substeps that meet at the crossing (:func:`_crossing_step`), for the same
 reason; the perturbed LLE trajectory takes the same steps.
+
+Compile structure (a cold compile is what a new machine waits for): every mesh period of either
+trajectory is one call of :func:`_period`, the one IR-inlined copy of the RK4 step in the hot
+loop (split-step substeps go through the same site, their rows appended to the point's table);
+the rare backlash-crossing redo (:func:`_redo`, :func:`_crossing_step`) is not inlined and shares
+one RK4 copy (:func:`_rk4_rare`); the right-hand sides are compiled once and inlined by LLVM.
+Row indices and flags passed to non-inlined functions are never literal constants, and the
+driver passes every argument with one fixed type, so each dispatcher has one signature.
 """
 
 from __future__ import annotations
