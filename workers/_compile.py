@@ -36,9 +36,11 @@ def _dispatcher():
     return _integrate_chunk
 
 
-def kernel_cache_dir() -> str:
-    """The directory where numba caches the kernel (``NUMBA_CACHE_DIR`` or ``__pycache__``)."""
-    return _dispatcher()._cache._cache_path
+def kernel_cache_dir() -> str | None:
+    """The directory where numba caches the kernel (``NUMBA_CACHE_DIR`` or ``__pycache__``;
+    None without a cache, e.g. under ``NUMBA_DISABLE_JIT``)."""
+    cache = getattr(_dispatcher(), "_cache", None)
+    return getattr(cache, "_cache_path", None)
 
 
 def kernel_cached() -> bool:
@@ -47,7 +49,7 @@ def kernel_cached() -> bool:
     if _ready:
         return True
     disp = _dispatcher()
-    if disp.signatures:
+    if not hasattr(disp, "signatures") or disp.signatures:
         return True
     try:
         index = disp._cache._cache_file._load_index()  # {} when the source changed
@@ -109,11 +111,15 @@ def ensure_compiled(on_compile=None) -> bool:
         if _ready:
             return False
         disp = _dispatcher()
+        if not hasattr(disp, "stats"):  # NUMBA_DISABLE_JIT: plain Python, nothing to compile
+            _ready = True
+            return False
         misses = sum(disp.stats.cache_misses.values())
         if kernel_cached():
             _first_call()
         else:
-            with _file_lock(kernel_cache_dir()):
+            directory = kernel_cache_dir()
+            with _file_lock(directory) if directory else contextlib.nullcontext():
                 if not kernel_cached() and on_compile is not None:
                     on_compile()
                 _first_call()
