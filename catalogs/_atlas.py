@@ -5,18 +5,21 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import types
 import warnings
 from typing import Any
 
 import numpy as np
-import xarray as xr
 import zarr
 
 import workers
 from workers import InputError
 
 from . import _schema as S
+from ._lazy import LazyModule
 from ._store import check_schema, check_store, sweep_group_attrs, sweep_names
+
+xr = LazyModule("xarray")  # imported by the functions that build datasets
 
 __all__ = [
     "open_sweep",
@@ -33,7 +36,7 @@ __all__ = [
 ]
 
 
-def open_sweep(store, name: str) -> xr.Dataset:
+def open_sweep(store, name: str, *, chunks: Any = "auto") -> xr.Dataset:
     """Open sweep ``name`` of ``store`` as a lazy (dask-backed) :class:`xarray.Dataset`.
 
     A partly written sweep opens too: its points that are not computed yet read as the fill
@@ -46,6 +49,9 @@ def open_sweep(store, name: str) -> xr.Dataset:
         A gearatlas store directory.
     name : str
         The sweep (group) name.
+    chunks : optional
+        As for :func:`xarray.open_zarr`: the default ``"auto"`` gives dask arrays of the stored
+        chunks; ``None`` lazily loaded numpy-backed variables, without importing dask.
 
     Returns
     -------
@@ -67,7 +73,7 @@ def open_sweep(store, name: str) -> xr.Dataset:
     path = check_store(store)
     attrs = sweep_group_attrs(path, name)
     check_schema(path, name, attrs)
-    return _user_view(xr.open_zarr(path, group=name, consolidated=False))
+    return _user_view(xr.open_zarr(path, group=name, consolidated=False, chunks=chunks))
 
 
 def _user_view(ds: xr.Dataset) -> xr.Dataset:
@@ -393,42 +399,87 @@ def select_line(ds: xr.Dataset, value: float, *, axis: str | None = None) -> xr.
     return ds.isel({axis: i})
 
 
-def sweep_summary(store, name: str) -> dict[str, Any]:
-    """Everything ``gearatlas inspect`` prints about a sweep, as a dict."""
-    ds = open_sweep(store, name)
+class _Stored:
+    """A stored flag variable as :func:`_counts` reads it (``name``, ``attrs``, ``values``),
+    straight from zarr: its attributes as :func:`open_sweep` shows them."""
+
+    def __init__(self, group, name: str, model: str, values=None):
+        array = group[name]
+        stored = dict(array.attrs)
+        self.name = name
+        self.attrs = S.variable_attrs(name, model)
+        for key in ("flag_values", "flag_meanings"):  # the store's own codes, as in _user_view
+            if key in stored:
+                self.attrs[key] = stored[key]
+        self.values = np.asarray(array[...] if values is None else values)
+
+
+def _open_group(store, name: str):
+    """The checked sweep group, its attributes as :func:`open_sweep` shows them, the store
+    path and the group's zarr handle (read with zarr alone: no xarray, dask or pandas work)."""
     path = check_store(store)
+    attrs = sweep_group_attrs(path, name)
+    check_schema(path, name, attrs)
+    group = zarr.open_group(path, path=name, mode="r", use_consolidated=False)
+    return path, S.dataset_attrs(dict(attrs)), group
+
+
+def stored_counts(store, name: str, variable: str = "regime") -> dict[str, int]:
+    """:func:`regime_counts` (or :func:`status_counts`, ``variable="status"``) of a sweep in a
+    store, read with zarr alone (what ``gearatlas status`` prints)."""
+    _, attrs, group = _open_group(store, name)
+    return _counts(_Stored(group, variable, attrs["model"]))
+
+
+def sweep_summary(store, name: str) -> dict[str, Any]:
+    """Everything ``gearatlas inspect`` prints about a sweep, as a dict.
+
+    Read with zarr alone (no xarray dataset): the same values :func:`open_sweep` would show.
+    """
+    path, attrs, group = _open_group(store, name)
     done, total = _completion(path, name)
     axes = []
-    for a in S.axis_names(ds.attrs):
-        c = ds[a]
-        axes.append({"name": a, "size": int(c.size), "min": float(c.min()),
-                     "max": float(c.max()), "spacing": c.attrs.get("spacing"),
-                     "units": c.attrs.get("units")})
-    from ._verify import read_robust
+    coordinate_damage = []
+    for a in S.axis_names(attrs):
+        c = group[a]
+        try:
+            values = np.asarray(c[...])
+        except Exception as exc:  # a damaged coordinate: shown as NaN here, repaired by submit
+            values = np.full(c.shape, np.nan)
+            coordinate_damage.append(f"{name}/{a}: the coordinate cannot be read "
+                                     f"({type(exc).__name__})")
+        shown = dict(c.attrs)
+        if a in workers.PARAMETERS:
+            shown = S.axis_attrs(a, shown.get("spacing", "list"))
+        axes.append({"name": a, "size": int(values.size), "min": float(np.min(values)),
+                     "max": float(np.max(values)), "spacing": shown.get("spacing"),
+                     "units": shown.get("units")})
+    model = attrs["model"]
+    from ._verify import counts_robust
 
-    values, damaged = read_robust(path, name, "regime")
-    regime = ds["regime"].copy(data=values)
-    status_values, status_damaged = read_robust(path, name, "status")
-    settings = sweep_settings(ds)
+    regime_counts_, damaged = counts_robust(path, name, "regime")
+    status_counts_, status_damaged = counts_robust(path, name, "status")
+    settings = sweep_settings(types.SimpleNamespace(attrs=attrs))
     return {
         "name": name,
-        "model": ds.attrs["model"],
-        "created": ds.attrs.get("created"),
-        "gearatlas_version": ds.attrs.get("gearatlas_version"),
-        "schema_version": ds.attrs.get("schema_version"),
-        "fingerprint": ds.attrs.get("spec_fingerprint"),
+        "model": model,
+        "created": attrs.get("created"),
+        "gearatlas_version": attrs.get("gearatlas_version"),
+        "schema_version": attrs.get("schema_version"),
+        "fingerprint": attrs.get("spec_fingerprint"),
         "axes": axes,
-        "chunk_shape": tuple(ds.attrs["chunk_shape"]),
+        "chunk_shape": tuple(attrs["chunk_shape"]),
         "chunks_done": done,
         "chunks_total": total,
         "chunks_missing": total - done,
-        "points_total": int(regime.size),
-        "regime_counts": regime_counts(regime),
-        "status_counts": status_counts(ds["status"].copy(data=status_values)),
-        "damaged": [d.describe() for d in damaged + status_damaged],
+        "points_total": int(sum(regime_counts_.values())),
+        "regime_counts": regime_counts_,
+        "status_counts": status_counts_,
+        "damaged": coordinate_damage + list(dict.fromkeys(
+            d.describe() for d in damaged + status_damaged)),
         "continuation": settings["continuation"],
-        "continuation_axis": ds.attrs.get("continuation_axis"),
-        "direction": ds.attrs.get("direction"),
+        "continuation_axis": attrs.get("continuation_axis"),
+        "direction": attrs.get("direction"),
         "params": settings["params"],
         "integration": settings["integration"].as_dict(),
         "thresholds": settings["thresholds"].as_dict(),

@@ -122,7 +122,9 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     out += ["", "thresholds:"] + [f"  {k} = {_fmt(v)}" for k, v in s["thresholds"].items()]
     out += ["", f"spec fingerprint: {s['fingerprint']}"]
     print("\n".join(out))
-    return 0
+    # a sweep whose coordinates cannot be read is not readable as a whole (open_sweep fails):
+    # exit 1; damaged data chunks are listed above and leave the rest readable (exit 0)
+    return 1 if any("coordinate cannot be read" in d for d in s["damaged"]) else 0
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:

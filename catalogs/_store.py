@@ -17,9 +17,7 @@ import warnings
 from datetime import UTC, datetime
 from typing import Any
 
-import dask.array as da
 import numpy as np
-import xarray as xr
 import zarr
 from zarr.core.sync import sync as zarr_sync  # zarr's own event loop and thread
 
@@ -27,6 +25,9 @@ import workers
 from workers import InputError
 
 from . import _schema as S
+from ._lazy import LazyModule
+
+xr = LazyModule("xarray")  # imported by the functions that build datasets
 
 __all__ = ["create_sweep", "open_writer", "SweepWriter", "write_chunk", "completed_chunks",
            "sweep_lock", "bytes_per_point"]
@@ -347,6 +348,8 @@ def _compressors() -> tuple:
 
 def _template(name, axes, spacing, chunks, model, params, integration, thresholds,
               continuation, spec_text, fingerprint, continuation_axis=None, direction=None):
+    import dask.array as da  # here: reading a store (list, inspect, status) needs no dask
+
     dims = tuple(axes)
     shape = tuple(len(v) for v in axes.values())
     extra = S.extra_dim_sizes(model, integration)

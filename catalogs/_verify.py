@@ -350,14 +350,12 @@ def counts_robust(store, name: str, variable: str = "regime") -> tuple[dict, lis
     """:func:`catalogs.regime_counts` (or status counts) of a sweep read with
     :func:`read_robust`: damaged chunks count as not computed and are returned as damage.
     Needs neither the coordinates nor xarray, so a damaged coordinate does not stop it."""
-    import xarray as xr
-
-    from ._atlas import _counts
+    from ._atlas import _counts, _Stored
 
     path = check_store(store)
     values, damaged = read_robust(path, name, variable)
     group = zarr.open_group(path, path=name, mode="r", use_consolidated=False)
-    da = xr.DataArray(values, name=variable, attrs=dict(group[variable].attrs))
+    da = _Stored(group, variable, dict(group.attrs).get("model"), values)
     # chunks marked done that hold not-computed points (their data never landed)
     chunks = tuple(int(c) for c in group.attrs["chunk_shape"])
     unreadable = {d.chunk for d in damaged}

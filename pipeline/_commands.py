@@ -7,9 +7,9 @@ import signal
 import sys
 import threading
 
-from workers import REGIMES, InputError
+from workers import InputError
 
-from .run import default_workers
+from ._cores import default_workers
 
 __all__ = ["register"]
 
@@ -58,9 +58,11 @@ def _cmd_submit(args: argparse.Namespace) -> int:
 
 
 def _cmd_status(args: argparse.Namespace) -> int:
-    import catalogs
+    from catalogs._atlas import list_sweeps  # zarr only: starts at once
+    from catalogs._verify import REPAIR_HINT, counts_robust
+    from workers import REGIMES
 
-    sweeps = catalogs.list_sweeps(args.store)
+    sweeps = list_sweeps(args.store)
     rows = [dict(s) for s in sweeps]
     if args.sweep is not None:
         names = [r["name"] for r in rows]
@@ -80,7 +82,7 @@ def _cmd_status(args: argparse.Namespace) -> int:
             continue
         done, total = int(row["chunks_done"]), int(row["chunks_total"])
         try:
-            counts, found = catalogs.counts_robust(args.store, name, "regime")
+            counts, found = counts_robust(args.store, name, "regime")
         except Exception as exc:  # e.g. its metadata is damaged
             damaged += 1
             print(f"{name}: regime cannot be read ({type(exc).__name__}: "
@@ -99,7 +101,7 @@ def _cmd_status(args: argparse.Namespace) -> int:
             for d in found:
                 print(f"  {d.describe()}")
     if damaged:
-        print(f"repair: {catalogs.REPAIR_HINT.format(store=args.store)}")
+        print(f"repair: {REPAIR_HINT.format(store=args.store)}")
         return 1
     return 0
 

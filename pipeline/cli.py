@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib.metadata
 import json
 import os
 import sys
@@ -31,9 +30,12 @@ def _parse_sets(items: list[str] | None) -> dict[str, str]:
 
 
 def _cmd_point(args: argparse.Namespace) -> int:
-    from workers import run_point, split_settings
+    from workers import resolve_parameters, split_settings
 
     params, integration, thresholds = split_settings(_parse_sets(args.set))
+    resolve_parameters(args.model, params)  # bad input fails here, before numpy and numba
+    from workers import run_point
+
     result = run_point(args.model, params, integration=integration, thresholds=thresholds,
                        trajectory=bool(args.plot))
     if args.plot:
@@ -49,11 +51,34 @@ def _cmd_point(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_warmup(args: argparse.Namespace) -> int:
+    from workers import warmup
+
+    done = warmup()
+    if done["compiled"]:
+        print(f"compiled the kernel in {done['seconds']:.1f} s into {done['cache_dir']}")
+    else:
+        print(f"the kernel is already compiled in {done['cache_dir']} (loaded in "
+              f"{done['seconds']:.1f} s)")
+    return 0
+
+
 def _version() -> str:
+    import importlib.metadata
+
     try:
         return importlib.metadata.version("gearatlas")
     except importlib.metadata.PackageNotFoundError:  # run from a source tree, not installed
         return "unknown (not installed)"
+
+
+class _VersionAction(argparse.Action):
+    """``--version``, reading the installed version only when asked (importlib.metadata costs
+    the other commands' start-up)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"gearatlas {_version()}")
+        parser.exit()
 
 
 def _shown(value) -> str:
@@ -90,7 +115,8 @@ def point_help_epilog() -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gearatlas", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="version", version=f"gearatlas {_version()}")
+    parser.add_argument("--version", action=_VersionAction, nargs=0,
+                        help="show program's version number and exit")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("point", help="integrate and classify one grid point",
@@ -105,6 +131,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE", help="write time history, phase portrait, Poincare "
                    "map and spectrum to FILE (.png, .svg or .pdf)")
     p.set_defaults(func=_cmd_point)
+
+    p = sub.add_parser("warmup", help="compile the kernel now (once per machine)",
+                       description="Compile (or load) everything a sweep needs into numba's "
+                       "cache (NUMBA_CACHE_DIR, or __pycache__ beside the sources), so that "
+                       "the first sweep on this machine starts at once; processes sharing the "
+                       "cache compile once.")
+    p.set_defaults(func=_cmd_warmup)
 
     # submit, status, cluster (pipeline) and list, inspect, plot (catalogs)
     pipeline_commands.register(sub)

@@ -19,7 +19,9 @@ from typing import Any
 import numpy as np
 
 from workers import REGIMES, InputError
+from workers._compile import COMPILE_MESSAGE
 
+from ._cores import default_workers
 from .plan import Chunk, iter_chunks
 from .spec import SweepSpec, load_spec
 
@@ -126,14 +128,6 @@ CLUSTER_CONFIG = {
     "distributed.admin.system-monitor.interval": "1s",
     "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": 32 * 1024 * 1024,
 }
-
-
-def default_workers() -> int:
-    """Worker processes of an embedded cluster by default: one per core this process may use."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
 
 
 def local_cluster(n_workers: int = 2, **kwargs: Any):
@@ -297,6 +291,17 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
     return summary
 
 
+def _workers_must_compile(client) -> bool:
+    """True if a worker's numba cache lacks the kernel (its first task compiles it, once per
+    cache directory: :func:`workers._compile.ensure_compiled`)."""
+    from workers._compile import kernel_cached
+
+    try:
+        return not all(client.run(kernel_cached).values())
+    except Exception:  # e.g. workers of another gearatlas version: nothing to say
+        return False
+
+
 class _store_errors:
     """Turn an OSError while creating, checking or repairing the store (not while writing a
     chunk, which has its own message) into a one-line :class:`StoreWriteError`."""
@@ -392,8 +397,13 @@ def _stream(client, spec: SweepSpec, todo, todo_points: int, writer, summary: Sw
     bar = tqdm(total=spec.size, initial=spec.size - todo_points, unit="pt",
                desc=spec.name, file=sys.stderr, disable=not progress, dynamic_ncols=True,
                smoothing=0.05)
+    compiling = False
     try:
         top_up()
+        # asked once the first tasks are on their way (the answer takes the workers a moment)
+        compiling = progress and _workers_must_compile(client)
+        if compiling:  # the first tasks wait for it: say so rather than sit at 0 %
+            bar.set_description_str(f"{spec.name}: {COMPILE_MESSAGE}")
         for future in queue:
             chunk = in_flight.pop(future.key)
             try:
@@ -414,6 +424,9 @@ def _stream(client, spec: SweepSpec, todo, todo_points: int, writer, summary: Sw
                     f"retries: {type(exc).__name__}: {exc}; the chunks already stored are "
                     "kept, rerun the same command to resume") from exc
             future.release()
+            if compiling:
+                compiling = False
+                bar.set_description_str(spec.name, refresh=False)
             try:
                 writer.write(chunk.index, result)
             except OSError as exc:  # a full disk, a read-only or removed store directory

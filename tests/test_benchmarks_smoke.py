@@ -116,3 +116,15 @@ def test_hysteresis_table(tmp_path):
     fig = doc["figures"]
     assert "both directions / two one-way sweeps" in md
     assert fig["points"] == 2 * 8 and fig["ratio_median"] > 0 and fig["detect_seconds"] > 0
+
+
+def test_startup_table(tmp_path):
+    _run("startup.py", tmp_path)
+    md, doc = _doc(tmp_path, "startup")
+    fig = doc["figures"]
+    assert fig["rounds"] == 1 and fig["old"] is None  # the smoke run measures this tree only
+    new = fig["new"]
+    for key in ("`gearatlas --help`", "`gearatlas list STORE`", "first_chunk_warm",
+                "kernel_ms"):
+        assert len(new[key]) == 1 and 0 < new[key][0] < 120, key
+    assert "| `gearatlas --help`, wall (s) |" in md and "first stored chunk, warm cache" in md

@@ -5,13 +5,18 @@ Plain numpy over a whole chunk at once (leading axis = points).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from numba import njit
 
-from ._config import NJIT_FLAGS
-from .codes import NOT_COMPUTED, Regime, Status
+from .codes import (  # noqa: F401  (re-exported: the codes' names, defined in workers.codes)
+    REGIME_CODES,
+    REGIME_NOT_COMPUTED,
+    REGIMES,
+    STATUS,
+    STATUS_CODES,
+    STATUS_NOT_COMPUTED,
+    Regime,
+    Status,
+)
 from .settings import Thresholds
 
 __all__ = [
@@ -29,43 +34,15 @@ __all__ = [
     "classify",
 ]
 
-#: Regime names in code order, and status code -> name (from :mod:`workers.codes`).
-REGIMES = tuple(r.name.lower() for r in Regime)
-REGIME_NOT_COMPUTED = NOT_COMPUTED
-STATUS = {int(s): s.name.lower() for s in Status}
-#: Code of each regime and status name.
-REGIME_CODES = {name: code for code, name in enumerate(REGIMES)}
-STATUS_CODES = {name: code for code, name in STATUS.items()}
-STATUS_NOT_COMPUTED = NOT_COMPUTED
 N_LINES = 5
 
 
-@njit(**NJIT_FLAGS)
-def _lag_distances(sections, max_lag, lo, hi):
+def lag_distances(sections: np.ndarray, max_lag: int, lo: int, hi: int) -> np.ndarray:
     """``out[p, n - 1]`` = max over samples k in [lo, hi) and components of
     ``|sections[p, k] - sections[p, k - n]|``, n = 1 .. max_lag (NaN if any term is NaN, as
-    numpy's max). One compiled pass instead of a numpy call per lag: the window driver calls
-    this for every window of every point, often for a single point."""
-    n_points, _, dim = sections.shape
-    out = np.empty((n_points, max_lag))
-    for p in range(n_points):
-        for n in range(1, max_lag + 1):
-            m = -np.inf
-            for k in range(lo, hi):
-                for d in range(dim):
-                    v = abs(sections[p, k, d] - sections[p, k - n, d])
-                    if v > m or math.isnan(v):
-                        m = v
-                        if math.isnan(v):
-                            break
-                if math.isnan(m):
-                    break
-            out[p, n - 1] = m
-    return out
+    numpy's max); ``lo >= max_lag``. Compiled (:mod:`workers._lags`)."""
+    from ._lags import _lag_distances  # numba, on first use
 
-
-def lag_distances(sections: np.ndarray, max_lag: int, lo: int, hi: int) -> np.ndarray:
-    """See :func:`_lag_distances`; ``lo >= max_lag``."""
     return _lag_distances(np.ascontiguousarray(sections, dtype=np.float64), int(max_lag),
                           int(lo), int(hi))
 

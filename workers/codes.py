@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-__all__ = ["Regime", "Status", "NOT_COMPUTED"]
+__all__ = ["Regime", "Status", "NOT_COMPUTED", "REGIMES", "STATUS", "REGIME_CODES",
+           "STATUS_CODES", "REGIME_NOT_COMPUTED", "STATUS_NOT_COMPUTED"]
 
 #: The code of a point not computed yet (the zarr fill of ``regime`` and ``status``).
 NOT_COMPUTED = -1
@@ -48,3 +49,13 @@ class Status(IntEnum):
     UNCONVERGED = 6
     #: the LLE is within marginal_sigmas error bars of the chaotic/quasi-periodic boundary
     LLE_MARGINAL = 7
+
+
+#: Regime names in code order, and status code -> name (the CF flag meanings of the store).
+REGIMES = tuple(r.name.lower() for r in Regime)
+STATUS = {int(s): s.name.lower() for s in Status}
+#: Code of each regime and status name.
+REGIME_CODES = {name: code for code, name in enumerate(REGIMES)}
+STATUS_CODES = {name: code for code, name in STATUS.items()}
+REGIME_NOT_COMPUTED = NOT_COMPUTED
+STATUS_NOT_COMPUTED = NOT_COMPUTED
