@@ -174,8 +174,10 @@ def _count_regimes(regime: np.ndarray) -> np.ndarray:
 
 
 def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None,
-              scheduler: str | None = None, overwrite: bool = False, progress: bool = True,
+              scheduler: str | None = None, overwrite: bool = False,
+              progress: bool | str = True,
               max_in_flight: int | None = None, report: bool = True, verify: bool = True,
+              client: Any = None,
               _after_write: Callable[[Chunk, SweepSummary], None] | None = None) -> SweepSummary:
     """Compute every chunk of ``spec`` not yet in its store, writing each as it arrives.
 
@@ -191,19 +193,24 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
         client, so workers need no access to it).
     overwrite : bool
         Replace an existing sweep of the same name whose spec differs (otherwise refused).
-    progress : bool
-        Show a progress bar on stderr (points, rate, ETA, regime counts so far).
+    progress : bool or 'auto'
+        Show a progress bar on stderr (points, rate, ETA, regime counts so far); 'auto':
+        ``tqdm.auto`` (a widget in Jupyter).
     max_in_flight : int, optional
         Chunks submitted but not yet written; default twice the worker threads the scheduler
         knows (read again after every result, so late-joining workers are used). Bounds client
         and worker memory whatever the grid size.
     report : bool
-        Print :meth:`SweepSummary.message` (where the atlas is, how to open it) at the end.
+        Print the dask dashboard's link when computing starts, and :meth:`SweepSummary.message`
+        (where the atlas is, how to open it) at the end.
     verify : bool
         Before computing, read back every stored chunk (``catalogs.verify_sweep``) and recompute
         the damaged ones (undecodable, checksum mismatch, marked done but incomplete) along
         with the missing ones (default). False trusts the done markers (a faster resume of a
         huge store; ``--no-verify``).
+    client : distributed.Client, optional
+        Use this client (any cluster) and leave it open afterwards; not with ``workers`` or
+        ``scheduler``. :func:`pipeline.submit` passes its session's client here.
 
     Other Parameters
     ----------------
@@ -243,8 +250,12 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
         raise InputError(f"max_in_flight={max_in_flight!r} must be a positive integer "
                          "(--max-in-flight N); give e.g. 4")
 
+    if client is not None and (workers is not None or scheduler is not None):
+        raise InputError("client= and workers=/scheduler= were both given; give one of them")
+    own_client = client is None
     t0 = time.perf_counter()
-    client = _connect(scheduler) if scheduler is not None else None
+    if client is None and scheduler is not None:
+        client = _connect(scheduler)
     cluster = None
     try:
         os.makedirs(os.path.dirname(spec.store), exist_ok=True)  # validated writable by the spec
@@ -282,12 +293,15 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
 
                     client = Client(cluster)
                 summary.scheduler = client.scheduler.address
+                link = getattr(client, "dashboard_link", None)
+                if report and link:
+                    print(f"dashboard: {link}", flush=True)
                 writer = catalogs.open_writer(spec.store, spec.name)
                 _stream(client, spec, iter_chunks(spec, skip=done), _points(spec, ~done),
                         writer, summary, progress=progress, max_in_flight=max_in_flight,
                         after_write=_after_write)
     finally:
-        if client is not None:
+        if client is not None and own_client:
             client.close()
         if cluster is not None:
             cluster.close()
@@ -349,7 +363,11 @@ def _stream(client, spec: SweepSpec, todo, todo_points: int, writer, summary: Sw
     used as they arrive.
     """
     from distributed import as_completed
-    from tqdm import tqdm
+
+    if progress == "auto":  # a widget in Jupyter, text elsewhere (pipeline.submit)
+        from tqdm.auto import tqdm
+    else:
+        from tqdm import tqdm
 
     import workers as _workers
 
@@ -360,7 +378,7 @@ def _stream(client, spec: SweepSpec, todo, todo_points: int, writer, summary: Sw
 
     in_flight: dict[str, Chunk] = {}
     pending = iter(todo)
-    queue = as_completed()
+    queue = as_completed(loop=client.loop)
 
     resubmitted: dict[tuple[int, int], int] = {}
 
