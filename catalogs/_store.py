@@ -531,16 +531,121 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
                     _recreate_arrays(path, name, ds, encoding, broken, existing)
                     return
             if not same and not overwrite:
-                raise InputError(
-                    f"sweep {name!r} already exists in store {path!r} with a different spec "
-                    f"(fingerprint {existing.get('spec_fingerprint')!r}, this spec "
-                    f"{fingerprint!r}); use --overwrite to replace it or choose another "
-                    "sweep name")
+                raise InputError(refusal(path, name, existing, ds, fingerprint))
             root = zarr.open_group(path, mode="r+", use_consolidated=False)
             del root[name]
         ds.to_zarr(path, group=name, mode="w", compute=False, zarr_format=3,
                    consolidated=False, encoding=encoding)
         _reconsolidate(path)
+
+
+#: Thresholds that ``gearatlas reclassify`` re-applies from the stored metrics (with
+#: ``converge`` off for the LLE ones; see ``pipeline.reclassify``).
+RECLASSIFIABLE = ("lle_zero_tolerance", "lle_sigmas", "marginal_sigmas", "jump_threshold",
+                  "coexistence_tolerance", "shrink_ratio")
+
+
+def _shown(value: Any) -> str:
+    if isinstance(value, list):
+        return "[" + ", ".join(_shown(v) for v in value) + "]"
+    if isinstance(value, str):
+        return repr(value)
+    if isinstance(value, bool) or value is None:
+        return str(value).lower() if isinstance(value, bool) else "none"
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def _axis_change(name: str, old: np.ndarray | None, new: np.ndarray) -> str | None:
+    if old is None:
+        return f"{name} (new axis, {len(new)} values)"
+    if old.shape == new.shape and np.array_equal(old, new):
+        return None
+    if len(old) != len(new):
+        head = f"{name} num {len(old)} -> {len(new)}"
+    else:
+        head = f"{name} values"
+    if len(old) and len(new) and (old[0] != new[0] or old[-1] != new[-1]):
+        head += (f" (range {float(old[0])!r} .. {float(old[-1])!r} -> {float(new[0])!r} .. "
+                 f"{float(new[-1])!r})")
+    elif len(old) == len(new):
+        k = int(np.flatnonzero(old != new)[0])
+        head += f" differ (value {k}: {float(old[k])!r} -> {float(new[k])!r})"
+    return head
+
+
+def spec_differences(path: str, name: str, existing: dict, ds: xr.Dataset) -> list[tuple]:
+    """What differs between sweep ``name`` as stored (its group attributes ``existing`` and
+    axis coordinates) and a new spec's template ``ds``: ``(key, text)`` pairs, ``key`` the
+    setting name (``threshold_*``, ``param_*``, ``integration_*``, an axis name, ...)."""
+    out = []
+    old_axes, new_axes = list(existing.get("axes") or []), list(ds.attrs["axes"])
+    if old_axes != new_axes:
+        out.append(("axes", f"axes {', '.join(old_axes) or '?'} -> {', '.join(new_axes)}"))
+    else:
+        for axis in new_axes:
+            try:
+                arr = zarr.open_array(os.path.join(path, name, axis), mode="r")
+                old = np.asarray(arr[...], dtype=float)
+                old_spacing = arr.attrs.get("spacing")
+            except Exception:  # unreadable coordinate: compare the rest
+                old, old_spacing = None, None
+            change = _axis_change(axis, old, np.asarray(ds[axis].values, dtype=float))
+            if change:
+                out.append((axis, change))
+            new_spacing = ds[axis].attrs.get("spacing")
+            if old is not None and old_spacing != new_spacing:
+                out.append((axis, f"{axis} spacing {_shown(old_spacing)} -> "
+                                  f"{_shown(new_spacing)}"))
+    skip = {"title", "sweep", "axes", "spec_text", "spec_fingerprint", "gearatlas_version",
+            "created", "Conventions", "schema_version", "reclassified"}
+    keys = [k for k in ds.attrs if k not in skip]
+    keys += [k for k in existing if k not in skip and k not in ds.attrs
+             and k.startswith(("param_", "integration_", "threshold_", "continuation",
+                               "direction", "model", "chunk_shape"))]
+    for key in keys:
+        old, new = existing.get(key, None), ds.attrs.get(key, None)
+        if isinstance(new, tuple):
+            new = list(new)
+        if old == new:
+            continue
+        label = key.split("_", 1)[1] if key.startswith(
+            ("param_", "integration_", "threshold_")) else key
+        out.append((key, f"{label} {_shown(old) if key in existing else '(not stored)'} -> "
+                         f"{_shown(new) if key in ds.attrs else '(not set)'}"))
+    if existing.get("schema_version") != S.SCHEMA_VERSION:
+        out.append(("schema_version", f"schema_version {existing.get('schema_version')!r} -> "
+                                      f"{S.SCHEMA_VERSION!r}"))
+    return out
+
+
+def refusal(path: str, name: str, existing: dict, ds: xr.Dataset, fingerprint: str) -> str:
+    """The one-line refusal of a spec that differs from sweep ``name``'s stored one: what
+    differs (name, old -> new) and the command for each way on."""
+    diffs = spec_differences(path, name, existing, ds)
+    if not diffs:
+        return (f"sweep {name!r} already exists in store {path!r} with a different spec "
+                f"(fingerprint "
+                f"{existing.get('spec_fingerprint')!r}, this spec {fingerprint!r}); use "
+                "--overwrite to recompute it or give the sweep a new name")
+    what = ", ".join(text for _, text in diffs)
+    thresholds = [k for k, _ in diffs if k.startswith("threshold_")]
+    if len(thresholds) == len(diffs) and all(k[len("threshold_"):] in RECLASSIFIABLE
+                                             for k in thresholds):
+        sets = " ".join(f"--set {k[len('threshold_'):]}={_shown(ds.attrs[k])}"
+                        for k in thresholds)
+        how = (f"only classifier thresholds changed: relabel the stored points with "
+               f"`gearatlas reclassify {path} --sweep {name} {sets}`, or use --overwrite to "
+               "recompute the sweep")
+    else:
+        grown = any(k in ds.attrs["axes"] for k, _ in diffs)
+        how = ("use --overwrite to recompute the sweep (its stored results are deleted), "
+               f"or give this spec a new sweep name (e.g. name = \"{name}_2\") to keep both")
+        if grown:
+            how += "; a changed axis makes a new grid (the stored points are not reused)"
+        if any(k[len("threshold_"):] in RECLASSIFIABLE for k in thresholds):
+            how += "; `gearatlas reclassify` re-applies threshold-only changes"
+    return (f"sweep {name!r} already exists in store {path!r} with a different spec: {what}; "
+            f"{how}")
 
 
 def _recreate_arrays(path: str, name: str, ds: xr.Dataset, encoding: dict,

@@ -113,7 +113,8 @@ def test_different_spec_refused_unless_overwrite(cluster, tmp_path, capsys):
     other = make_spec(store, chunks=(8, 8), params={"mesh_damping": 0.05})
     assert other.fingerprint != spec.fingerprint
     with pytest.raises(InputError, match=r"sweep 'grid' already exists in store .* with a "
-                                         r"different spec .*use --overwrite"):
+                                         r"different spec: mesh_damping 0.03 -> 0.05; use "
+                                         r"--overwrite"):
         run_sweep(other, scheduler=cluster.scheduler_address, progress=False)
     assert_equal_values(stored(store), before)  # untouched
     # the same through the CLI: exit 2, one line; then --overwrite replaces it
