@@ -10,10 +10,12 @@ Examples
 >>> ds = pipeline.submit("examples/demo.toml")         # doctest: +SKIP
 """
 
+from ._reclassify import reclassify
 from ._submit import close_session, submit
 from .plan import Chunk, iter_chunks, plan_chunks
 from .run import SweepSummary, run_sweep
 from .spec import Axis, SweepSpec, load_spec, parse_spec
 
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "plan_chunks", "iter_chunks", "run_sweep",
-           "Axis", "Chunk", "SweepSummary", "submit", "close_session"]
+           "Axis", "Chunk", "SweepSummary", "submit", "close_session",
+           "reclassify"]

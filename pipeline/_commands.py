@@ -141,8 +141,40 @@ def _cmd_cluster(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reclassify(args: argparse.Namespace) -> int:
+    import catalogs
+
+    from ._reclassify import reclassify
+
+    changes = {}
+    for item in args.set or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise InputError(f"--set {item!r} is not NAME=VALUE; write e.g. --set "
+                             "lle_zero_tolerance=0.01")
+        changes[key.strip()] = value.strip()
+    if not changes:
+        raise InputError("reclassify needs at least one --set NAME=VALUE, e.g. --set "
+                         "lle_zero_tolerance=0.01")
+    out = reclassify(args.store, args.sweep, changes, dry_run=args.dry_run)
+    what = ", ".join(f"{k} {a!r} -> {b!r}" for k, (a, b) in out["changed"].items())
+    if not what:
+        print(f"sweep {args.sweep!r}: the thresholds are already {changes}; nothing to do")
+        return 0
+    verb = "would relabel" if args.dry_run else "relabelled"
+    print(f"sweep {args.sweep!r}: {what}; {verb} {out['points_relabelled']} points in "
+          f"{out['chunks']} stored chunks")
+    if not args.dry_run:
+        counts = catalogs.regime_counts(catalogs.open_sweep(args.store, args.sweep))
+        print("regimes: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+        print(f"its spec now has these thresholds (fingerprint {out['fingerprint'][:12]}...): "
+              "submit a spec with the same values to resume or extend it")
+    return 0
+
+
 def register(subparsers) -> None:
-    """Add ``submit``, ``status`` and ``cluster`` to the ``gearatlas`` parser."""
+    """Add ``submit``, ``status``, ``cluster`` and ``reclassify`` to the ``gearatlas``
+    parser."""
     p = subparsers.add_parser("submit", help="compute a sweep (only the chunks not yet stored)",
                               description="Compute the sweep of a TOML spec into its zarr store: "
                               "resumes an interrupted sweep, refuses a different spec under an "
@@ -171,3 +203,17 @@ def register(subparsers) -> None:
     p.add_argument("--dashboard-address", metavar="HOST:PORT",
                    help="dashboard/HTTP address (default HOST:0, a free port)")
     p.set_defaults(func=_cmd_cluster)
+
+    p = subparsers.add_parser(
+        "reclassify", help="re-label a stored sweep with new classifier thresholds",
+        description="Re-apply classifier thresholds to a stored sweep from its stored metrics, "
+        "without recomputing: lle_zero_tolerance, lle_sigmas, marginal_sigmas (sweeps with "
+        "converge = false), jump_threshold, coexistence_tolerance. Writes the new regime and "
+        "status, then the new thresholds and fingerprint, so that the spec with the new "
+        "values resumes the sweep. Interrupted, rerun the same command to complete it.")
+    p.add_argument("store", metavar="STORE", help="the zarr store")
+    p.add_argument("--sweep", required=True, metavar="NAME", help="the sweep")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="a new threshold value (repeatable)")
+    p.add_argument("--dry-run", action="store_true", help="only count what would change")
+    p.set_defaults(func=_cmd_reclassify)
