@@ -165,9 +165,9 @@ def reclassify(store, name: str, changes: dict[str, Any] | None = None, *,
         if dry_run:
             return summary
         meta = zarr.open_group(path, path=name, mode="r+", use_consolidated=False)
-        history = list(meta.attrs.get("reclassified", []))
-        history.append({"at": datetime.now(UTC).isoformat(timespec="seconds"),
-                        "changed": {k: [a, b] for k, (a, b) in changed.items()}})
+        entry = (datetime.now(UTC).isoformat(timespec="seconds") + ": "
+                 + ", ".join(f"{k} {a!r} -> {b!r}" for k, (a, b) in changed.items()))
+        history = "; ".join(filter(None, [meta.attrs.get("reclassified", ""), entry]))
         meta.attrs.update({
             **{f"threshold_{k}": v for k, v in new.as_dict().items()},
             "spec_text": new_spec.text,

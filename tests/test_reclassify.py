@@ -75,7 +75,8 @@ def test_reclassify_equals_a_fresh_run_and_resumes(cluster, tmp_path, fresh, cap
     ds = catalogs.open_sweep(store, "chaos")
     assert ds.attrs["threshold_lle_zero_tolerance"] == 0.04
     assert ds.attrs["spec_fingerprint"] == new.fingerprint
-    assert len(ds.attrs["reclassified"]) == 1
+    assert ds.attrs["reclassified"].endswith(": lle_zero_tolerance 0.005 -> 0.04")
+    ds.to_netcdf(tmp_path / "r.nc")  # the attributes stay netCDF-safe
     assert not catalogs.verify_sweep(store, "chaos").damaged
     assert run(new, cluster).chunks_submitted == 0  # the spec with the new threshold resumes
     # and back: the original labels, value for value
