@@ -48,13 +48,10 @@ def _guarded(tree: ast.Module, lineno: int) -> bool:
             continue
         if not isinstance(node, ast.If):
             return False
-        t = node.test
-        names = ({t.left.id} if isinstance(t, ast.Compare) and isinstance(t.left, ast.Name)
-                 else set())
-        consts = {c.value for c in getattr(t, "comparators", []) if isinstance(c, ast.Constant)}
-        in_body = any(s.lineno <= lineno <= getattr(s, "end_lineno", s.lineno)
-                      for s in node.body)
-        return names == {"__name__"} and "__main__" in consts and in_body
+        parts = list(ast.walk(node.test))
+        names = {n.id for n in parts if isinstance(n, ast.Name)}
+        consts = {c.value for c in parts if isinstance(c, ast.Constant)}
+        return "__name__" in names and "__main__" in consts  # either branch: do not guess
     return True  # not found: do not guess
 
 

@@ -77,6 +77,20 @@ def test_script_without_main_guard_gets_one_clear_line(tmp_path):
     assert not (tmp_path / "atlas.zarr").exists()  # refused before any work
 
 
+@pytest.mark.parametrize("source, line, guarded", [
+    ("import pipeline\npipeline.submit('s.toml')\n", 2, False),
+    ("if __name__ == '__main__':\n    pipeline.submit('s.toml')\n", 2, True),
+    ("if '__main__' == __name__:\n    main()\n", 2, True),
+    ("if __name__ != '__main__':\n    pass\nelse:\n    main()\n", 4, True),
+    ("if DEBUG:\n    main()\n", 2, False),
+    ("def main():\n    pass\n\nmain()\n", 4, False),
+])
+def test_guard_detection_from_the_source(source, line, guarded):
+    import ast
+
+    assert pipeline._submit._guarded(ast.parse(source), line) is guarded
+
+
 def test_script_with_main_guard_runs_and_keeps_one_cluster(tmp_path, truth):
     r = _script(tmp_path, """\
         import numpy as np
