@@ -522,6 +522,12 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
         if existing is not None:
             same = (existing.get("spec_fingerprint") == fingerprint
                     and existing.get("schema_version") == S.SCHEMA_VERSION)
+            if existing.get("reclassify_pending") is not None and not overwrite:
+                raise InputError(
+                    f"sweep {name!r} in store {path!r} was being relabelled by `gearatlas "
+                    "reclassify`, which was interrupted: complete it with `gearatlas reclassify "
+                    f"{path} --sweep {name} {existing['reclassify_pending']}`, or use "
+                    "--overwrite to recompute the sweep")
             if same:
                 broken = [v for v in ds.variables
                           if not _is_array(os.path.join(path, name, str(v)))]
@@ -597,7 +603,8 @@ def spec_differences(path: str, name: str, existing: dict, ds: xr.Dataset) -> li
                 out.append((axis, f"{axis} spacing {_shown(old_spacing)} -> "
                                   f"{_shown(new_spacing)}"))
     skip = {"title", "sweep", "axes", "spec_text", "spec_fingerprint", "gearatlas_version",
-            "created", "Conventions", "schema_version", "reclassified"}
+            "created", "Conventions", "schema_version", "reclassified",
+            "reclassify_pending"}
     keys = [k for k in ds.attrs if k not in skip]
     keys += [k for k in existing if k not in skip and k not in ds.attrs
              and k.startswith(("param_", "integration_", "threshold_", "continuation",

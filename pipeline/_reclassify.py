@@ -18,11 +18,13 @@ new thresholds, value for value):
   the period search on Poincare samples that are not all stored) and ``shrink_ratio`` with
   ``converge`` on (it steers the windows): refused, with the command that recomputes.
 
-Order of writes: the new ``regime`` and ``status`` (and ``jump``, ``coexistence``) chunk by
-chunk (each chunk file replaced whole, by rename), then the sweep's attributes (thresholds,
-spec text, fingerprint), then the store's consolidated metadata. If interrupted, the attributes
-still name the old thresholds while some chunks carry the new labels: rerun the same command,
-which recomputes every chunk from the stored metrics (which it never changes) and completes it.
+Order of writes: the group attribute ``reclassify_pending`` (the ``--set`` arguments), then the
+new ``regime`` and ``status`` (and ``jump``, ``coexistence``) chunk by chunk (each chunk file
+replaced whole, by rename), then the sweep's attributes in one rewrite (thresholds, spec text,
+fingerprint, ``reclassify_pending`` removed), then the store's consolidated metadata. If
+interrupted, some chunks carry the new labels while the attributes name the old thresholds:
+``gearatlas submit`` refuses the sweep until a rerun of ``gearatlas reclassify`` (with any
+values) completes it, recomputing every chunk from the stored metrics, which it never changes.
 """
 
 from __future__ import annotations
@@ -50,6 +52,8 @@ REFUSED = {
 }
 
 _UNSETTLED, _NONFINITE, _BOUND, _UNCONVERGED = 1, 3, 4, 6
+#: Group attribute present while a reclassify is under way (its --set arguments).
+PENDING = "reclassify_pending"
 
 
 def _inputs(period: np.ndarray, status: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -145,13 +149,20 @@ def reclassify(store, name: str, changes: dict[str, Any] | None = None, *,
         new_spec = _replace(spec, thresholds=new, text=None)
         summary = {"changed": changed, "points_relabelled": 0, "chunks": 0,
                    "fingerprint": new_spec.fingerprint, "spec_text": new_spec.text}
-        if not changed:
-            return summary
-        group = _Arrays(zarr.open_group(path, path=name, mode="r" if dry_run else "r+",
-                                        use_consolidated=False))
-        relabel = any(k in LLE_THRESHOLDS for k in changed)
+        # the LLE thresholds asked for are re-applied even at their stored values, so that a
+        # rerun completes an interrupted reclassify whichever values it asks for
+        relabel = not converge and any(k in LLE_THRESHOLDS for k in changes)
         hysteresis = spec.direction is not None and (
-            relabel or any(k in HYSTERESIS_ONLY for k in changed))
+            relabel or any(k in HYSTERESIS_ONLY for k in changes))
+        pending = attrs.get(PENDING)
+        if not changed and not ((relabel or hysteresis) and pending):
+            return summary
+        meta = zarr.open_group(path, path=name, mode="r" if dry_run else "r+",
+                               use_consolidated=False)
+        if not dry_run:  # before any chunk: a submit refuses the half-relabelled sweep
+            meta.attrs.update({PENDING: " ".join(
+                f"--set {k}={v!r}" for k, v in new.as_dict().items() if k in changes)})
+        group = _Arrays(meta)
         done = catalogs.done_chunks(path, name)
         shape = tuple(group["regime"].shape[:2])
         chunks = tuple(int(c) for c in attrs["chunk_shape"])
@@ -164,16 +175,18 @@ def reclassify(store, name: str, changes: dict[str, Any] | None = None, *,
             summary["chunks"] += 1
         if dry_run:
             return summary
-        meta = zarr.open_group(path, path=name, mode="r+", use_consolidated=False)
         entry = (datetime.now(UTC).isoformat(timespec="seconds") + ": "
                  + ", ".join(f"{k} {a!r} -> {b!r}" for k, (a, b) in changed.items()))
-        history = "; ".join(filter(None, [meta.attrs.get("reclassified", ""), entry]))
-        meta.attrs.update({
+        final = {k: v for k, v in meta.attrs.asdict().items() if k != PENDING}
+        if changed:
+            final["reclassified"] = "; ".join(filter(None, [final.get("reclassified", ""),
+                                                            entry]))
+        final.update({
             **{f"threshold_{k}": v for k, v in new.as_dict().items()},
             "spec_text": new_spec.text,
             "spec_fingerprint": new_spec.fingerprint,
-            "reclassified": history,
         })
+        meta.attrs.put(final)  # one rewrite of the group's zarr.json
     with _store._store_lock(path):
         _store._reconsolidate(path)
     return summary

@@ -104,6 +104,21 @@ def test_interrupted_reclassify_is_completed_by_a_rerun(cluster, tmp_path, fresh
         reclassify(store, "chaos", lle_zero_tolerance=0.04)
     monkeypatch.setattr(mod, "_relabel_chunk", original)
     assert catalogs.open_sweep(store, "chaos").attrs["threshold_lle_zero_tolerance"] == 0.005
+    for s in (spec(store), spec(store, lle_zero_tolerance=0.04)):  # half relabelled: refused
+        with pytest.raises(InputError, match=r"was being relabelled by `gearatlas reclassify`, "
+                           r"which was interrupted: complete it with `gearatlas reclassify "
+                           r".* --sweep chaos --set lle_zero_tolerance=0.04`"):
+            run(s, cluster)
+    reclassify(store, "chaos", lle_zero_tolerance=0.04)
+    assert_equal_values(stored(store, "chaos"), fresh[1])
+    assert "reclassify_pending" not in catalogs.open_sweep(store, "chaos").attrs
+    assert run(spec(store, lle_zero_tolerance=0.04), cluster).chunks_submitted == 0
+    # interrupted again, then completed by a rerun at the stored (old) value: the old labels
+    monkeypatch.setattr(mod, "_relabel_chunk", crash_after_two)
+    calls.clear()
+    with pytest.raises(KeyboardInterrupt):
+        reclassify(store, "chaos", lle_zero_tolerance=0.005)
+    monkeypatch.setattr(mod, "_relabel_chunk", original)
     reclassify(store, "chaos", lle_zero_tolerance=0.04)
     assert_equal_values(stored(store, "chaos"), fresh[1])
 
