@@ -625,6 +625,42 @@ def spec_differences(path: str, name: str, existing: dict, ds: xr.Dataset) -> li
     return out
 
 
+def _extension(path: str, name: str, ds: xr.Dataset, keys: list[str]) -> str:
+    """Where only one axis changed and its new values hold all the stored ones, with the new
+    ones in one block at either end: the spec line that sweeps just the new block."""
+    axes = [k for k in keys if k in ds.attrs["axes"]]
+    if len(set(keys)) != 1 or len(axes) != 1:
+        return ""
+    axis = axes[0]
+    try:
+        old = np.asarray(zarr.open_array(os.path.join(path, name, axis), mode="r")[...],
+                         dtype=float)
+    except Exception:
+        return ""
+    new = np.asarray(ds[axis].values, dtype=float)
+    if len(new) <= len(old) or not np.all(np.isin(old, new)):
+        return ""
+    extra = new[~np.isin(new, old)]
+    k = len(extra)
+    if not (np.array_equal(new[:-k], old) or np.array_equal(new[k:], old)):
+        return ""
+    if k == 1:
+        table = f"{{ values = [{float(extra[0])!r}] }}"
+    else:
+        steps = np.diff(extra)
+        log = np.all(extra > 0) and np.allclose(np.diff(np.log(extra)),
+                                                np.log(extra[1] / extra[0]), rtol=1e-9)
+        if np.allclose(steps, steps[0], rtol=1e-9):
+            table = f"{{ start = {float(extra[0])!r}, stop = {float(extra[-1])!r}, num = {k} }}"
+        elif log:
+            table = (f"{{ start = {float(extra[0])!r}, stop = {float(extra[-1])!r}, num = {k}, "
+                     "spacing = \"log\" }")
+        else:
+            table = "{ values = [" + ", ".join(repr(float(v)) for v in extra) + "] }"
+    return (f"; to add only the {k} new {axis} values, keep this sweep and submit them as "
+            f"another: name = \"{name}_{axis}\", {axis} = {table}")
+
+
 def refusal(path: str, name: str, existing: dict, ds: xr.Dataset, fingerprint: str) -> str:
     """The one-line refusal of a spec that differs from sweep ``name``'s stored one: what
     differs (name, old -> new) and the command for each way on."""
@@ -649,6 +685,9 @@ def refusal(path: str, name: str, existing: dict, ds: xr.Dataset, fingerprint: s
                f"or give this spec a new sweep name (e.g. name = \"{name}_2\") to keep both")
         if grown:
             how += "; a changed axis makes a new grid (the stored points are not reused)"
+            extension = _extension(path, name, ds, [k for k, _ in diffs])
+            if extension:
+                how += extension
         if any(k[len("threshold_"):] in RECLASSIFIABLE for k in thresholds):
             how += "; `gearatlas reclassify` re-applies threshold-only changes"
     return (f"sweep {name!r} already exists in store {path!r} with a different spec: {what}; "

@@ -55,6 +55,15 @@ def test_changed_spec_is_refused_naming_the_fields(cluster, tmp_path, fresh):
     assert ("mesh_frequency num 8 -> 16 (range 1.2 .. 1.6 -> 1.2 .. 2.0), period_tolerance "
             "1e-06 -> 1e-07;") in msg
     assert 'new sweep name (e.g. name = "chaos_2")' in msg and "reclassify" not in msg
+    # an axis extended at one end: the spec line of just the new values
+    longer = {**AXES, "mesh_frequency": {"start": 1.2, "stop": 1.6 + 4 * 0.4 / 7, "num": 12}}
+    with pytest.raises(InputError) as info:
+        run(spec(store, axes=longer), cluster)
+    msg = str(info.value)
+    new = spec(store, axes=longer).axes[1].values[8:]
+    assert msg.endswith(f'to add only the 4 new mesh_frequency values, keep this sweep and '
+                        f'submit them as another: name = "chaos_mesh_frequency", mesh_frequency '
+                        f'= {{ start = {new[0]!r}, stop = {new[-1]!r}, num = 4 }}')
     assert_equal_values(stored(store, "chaos"), fresh[0])  # untouched
 
 
