@@ -73,11 +73,17 @@ def test_reclassify_equals_a_fresh_run_and_resumes(cluster, tmp_path, fresh, cap
     assert relabelled >= 2 and (before["regime"] == 3).sum() > (truth["regime"] == 3).sum()
     store = tmp_path / "r.zarr"
     run(spec(store), cluster)
+    changed = int(np.sum((before["regime"] != truth["regime"])
+                         | (before["status"] != truth["status"])))
+    assert main(["reclassify", str(store), "--sweep", "chaos", "--dry-run",
+                 "--set", "lle_zero_tolerance=0.04"]) == 0
+    assert f"would relabel {changed} points in 4 stored chunks" in capsys.readouterr().out
+    assert_equal_values(stored(store, "chaos"), before)  # a dry run writes nothing
+    assert catalogs.open_sweep(store, "chaos").attrs["spec_fingerprint"] == spec(
+        store).fingerprint
     assert main(["reclassify", str(store), "--sweep", "chaos",
                  "--set", "lle_zero_tolerance=0.04"]) == 0
     out = capsys.readouterr().out
-    changed = int(np.sum((before["regime"] != truth["regime"])
-                         | (before["status"] != truth["status"])))
     assert f"lle_zero_tolerance 0.005 -> 0.04; relabelled {changed} points in 4 stored" in out
     assert_equal_values(stored(store, "chaos"), truth)
     new = spec(store, lle_zero_tolerance=0.04)
