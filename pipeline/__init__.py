@@ -6,6 +6,8 @@ Examples
 --------
 >>> from pipeline import load_spec, run_sweep          # doctest: +SKIP
 >>> summary = run_sweep(load_spec("examples/demo.toml"))  # doctest: +SKIP
+>>> import pipeline                                    # doctest: +SKIP
+>>> ds = pipeline.submit("examples/demo.toml")         # doctest: +SKIP
 """
 
 import importlib
@@ -15,13 +17,19 @@ _LAZY = {
     "Chunk": ".plan", "plan_chunks": ".plan", "iter_chunks": ".plan",
     "SweepSummary": ".run", "run_sweep": ".run",
     "Axis": ".spec", "SweepSpec": ".spec", "load_spec": ".spec", "parse_spec": ".spec",
+    "submit": "._submit", "close_session": "._submit", "reclassify": "._reclassify",
 }
 
 
 def __getattr__(name: str):
     module = _LAZY.get(name)
     if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+        try:  # a submodule not imported yet (``pipeline._submit``, ``workers.analysis``)
+            return importlib.import_module(f".{name}", __name__)
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":  # a dependency of that submodule is missing
+                raise
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
     value = getattr(importlib.import_module(module, __name__), name)
     globals()[name] = value
     return value
@@ -32,4 +40,5 @@ def __dir__() -> list[str]:
 
 
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "plan_chunks", "iter_chunks", "run_sweep",
-           "Axis", "Chunk", "SweepSummary"]
+           "Axis", "Chunk", "SweepSummary", "submit", "close_session",
+           "reclassify"]

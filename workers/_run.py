@@ -316,7 +316,7 @@ def run_continuation(model: str, params: dict | None, varying: dict[str, np.ndar
     length 2 right after the chunk's two axes (up, down), and ``coexistence`` (int8, 1 where
     :func:`workers.hysteresis.coexisting` at ``thresholds.coexistence_tolerance``) is added.
     """
-    from .hysteresis import branch_jumps, coexisting
+    from .hysteresis import branch_jumps, branch_statistics, coexisting
 
     thresholds = thresholds or Thresholds()
     if not directions or any(d not in DIRECTIONS for d in directions) or \
@@ -338,10 +338,7 @@ def run_continuation(model: str, params: dict | None, varying: dict[str, np.ndar
     up, down = (per[d] for d in DIRECTIONS)
 
     def stats(r):
-        return {"regime": r["regime"], "period": r["period"], "dte_rms": r["dte_rms"],
-                "poincare_mean": r["poincare_dte"].mean(axis=-1),
-                "poincare_std": r["poincare_dte"].std(axis=-1),
-                "samples": r["poincare_dte"].shape[-1]}
+        return branch_statistics(r["regime"], r["period"], r["dte_rms"], r["poincare_dte"])
 
     axis = up["regime"].ndim  # right after the chunk axes
     out = ChunkVariables({k: np.stack([up[k], down[k]], axis=axis) for k in up})

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["JUMP_NONE", "JUMP_UP", "JUMP_DOWN", "branch_jumps", "coexisting"]
+__all__ = ["JUMP_NONE", "JUMP_UP", "JUMP_DOWN", "branch_jumps", "branch_statistics",
+           "coexisting"]
 
 JUMP_NONE, JUMP_UP, JUMP_DOWN = 0, 1, 2
 
@@ -51,6 +52,15 @@ def branch_jumps(amplitude: np.ndarray, mean: np.ndarray, threshold: float, *,
     jump = big_amp | big_mean  # False where either side is NaN
     out[..., 1:] = np.where(jump, np.where(rise, JUMP_UP, JUMP_DOWN), JUMP_NONE)
     return out[..., ::-1] if reverse else out
+
+
+def branch_statistics(regime, period, dte_rms, poincare_dte) -> dict:
+    """What :func:`coexisting` compares, from one sweep direction's stored results
+    (``poincare_dte`` with the Poincare samples on its last axis)."""
+    poincare_dte = np.asarray(poincare_dte)
+    return {"regime": np.asarray(regime), "period": np.asarray(period),
+            "dte_rms": np.asarray(dte_rms), "poincare_mean": poincare_dte.mean(axis=-1),
+            "poincare_std": poincare_dte.std(axis=-1), "samples": poincare_dte.shape[-1]}
 
 
 def coexisting(up: dict[str, np.ndarray], down: dict[str, np.ndarray],
