@@ -30,10 +30,12 @@ from numba import njit
 
 from ._config import INLINE_FLAGS, NJIT_FLAGS
 from ._model import MAX_SPLITS, MAX_SUBSTEPS, _dte, _gear_rhs, _sdof_rhs
+from .codes import Status
 
-STATUS_OK = 0
-STATUS_NONFINITE = 3
-STATUS_BOUND = 4
+# the blow-up codes the kernel writes (plain ints: numba freezes globals as constants)
+STATUS_OK = int(Status.OK)
+STATUS_NONFINITE = int(Status.NONFINITE)
+STATUS_BOUND = int(Status.BOUND_EXCEEDED)
 N_STATS = 6  # sum X, sum X^2, min X, max X, steps separated, steps in back contact
 #: rows appended to each point's table: 3 per substep of each split step
 SPLIT_ROWS = 3 * MAX_SPLITS * MAX_SUBSTEPS
