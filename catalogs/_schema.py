@@ -336,6 +336,10 @@ def check_name(name: str) -> str:
     return name
 
 
+# ---- the chunk geometry: the one definition, used by the planner, the writer and the readers.
+# Chunk (i, j) of a grid of shape (n0, n1) in chunks of (c0, c1) covers rows
+# i*c0 : min((i+1)*c0, n0) and columns j*c1 : min((j+1)*c1, n1); the last chunk along an axis
+# may be shorter. Pipeline chunks are exactly the zarr chunks of every stored variable.
 def chunk_grid(shape: tuple[int, int], chunks: tuple[int, int]) -> tuple[int, int]:
     """Number of pipeline chunks along each grid dim."""
     return tuple(-(-n // c) for n, c in zip(shape, chunks, strict=True))
@@ -346,3 +350,12 @@ def chunk_slices(shape: tuple[int, int], chunks: tuple[int, int],
     """The grid slices of pipeline chunk ``index``."""
     return tuple(slice(i * c, min((i + 1) * c, n))
                  for i, c, n in zip(index, chunks, shape, strict=True))
+
+
+def points_in_chunks(shape: tuple[int, int], chunks: tuple[int, int], which) -> int:
+    """Grid points in the chunks where the chunk-grid boolean mask ``which`` is true."""
+    (n0, n1), (c0, c1) = shape, chunks
+    which = np.asarray(which, dtype=np.int64)
+    rows = np.minimum(c0, n0 - c0 * np.arange(which.shape[0]))
+    cols = np.minimum(c1, n1 - c1 * np.arange(which.shape[1]))
+    return int(rows @ which @ cols)

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from catalogs import _schema as S
+
 from .spec import SweepSpec
 
 __all__ = ["Chunk", "plan_chunks", "iter_chunks", "chunk_at", "task_key"]
@@ -58,11 +60,9 @@ def task_key(spec: SweepSpec, index: tuple[int, int]) -> str:
 
 def chunk_at(spec: SweepSpec, index: tuple[int, int], arrays=None) -> Chunk:
     """Chunk ``index`` of ``spec``'s grid (``arrays``: the two axis arrays, if already made)."""
-    (n0, n1), (c0, c1) = spec.shape, spec.chunks
     a0, a1 = arrays if arrays is not None else (spec.axes[0].array, spec.axes[1].array)
     i, j = index
-    s0 = slice(i * c0, min((i + 1) * c0, n0))
-    s1 = slice(j * c1, min((j + 1) * c1, n1))
+    s0, s1 = S.chunk_slices(spec.shape, spec.chunks, (i, j))
     return Chunk((i, j), (s0, s1), (a0[s0].copy(), a1[s1].copy()), spec.axis_names,
                  task_key(spec, (i, j)))
 

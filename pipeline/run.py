@@ -338,10 +338,9 @@ class _store_errors:
 
 def _points(spec: SweepSpec, which: np.ndarray) -> int:
     """Grid points in the chunks where the chunk-grid mask ``which`` is true."""
-    (n0, n1), (c0, c1) = spec.shape, spec.chunks
-    rows = np.minimum(c0, n0 - c0 * np.arange(which.shape[0]))
-    cols = np.minimum(c1, n1 - c1 * np.arange(which.shape[1]))
-    return int(rows @ which.astype(np.int64) @ cols)
+    from catalogs._schema import points_in_chunks
+
+    return points_in_chunks(spec.shape, spec.chunks, which)
 
 
 def _write_error(spec: SweepSpec, chunk: Chunk, summary: SweepSummary,

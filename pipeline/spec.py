@@ -595,8 +595,10 @@ class SweepSpec:
 
     @property
     def chunk_grid(self) -> tuple[int, int]:
-        """Number of chunks along each axis."""
-        return tuple(-(-n // c) for n, c in zip(self.shape, self.chunks, strict=True))
+        """Number of chunks along each axis (:func:`catalogs._schema.chunk_grid`)."""
+        from catalogs._schema import chunk_grid
+
+        return chunk_grid(self.shape, self.chunks)
 
     def canonical(self) -> str:
         """The canonical content hashed into :attr:`fingerprint` (JSON, sorted keys)."""
