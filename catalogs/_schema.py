@@ -46,7 +46,8 @@ NOT_COMPUTED_LABEL = "not_computed"
 CHUNK_DIMS = ("chunk_row", "chunk_col")
 DONE_VARIABLE = "chunk_done"
 SPACINGS = ("linear", "log", "list")
-_NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
+_NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")  # any sweep that can be read
+_NEW_NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}\Z")  # the name of a new sweep
 
 
 
@@ -327,8 +328,19 @@ def dataset_attrs(stored: dict) -> dict:
     return {k: _netcdf_value(v) for k, v in stored.items() if v is not None}
 
 
+def check_new_name(name) -> str:
+    """Validate the name of a new sweep (spec and :func:`catalogs.create_sweep`): a letter,
+    then letters, digits, '_' or '-', at most 64 characters."""
+    if not isinstance(name, str) or not _NEW_NAME_RE.match(name):
+        raise workers.InputError(
+            f"name={name!r} is not a valid sweep name; use a letter then letters, digits, '_' "
+            "or '-' (at most 64 characters), e.g. 'demo'")
+    return name
+
+
 def check_name(name: str) -> str:
-    """Validate a sweep name (it becomes a zarr group name)."""
+    """Validate the name of a sweep to read (a zarr group name; sweeps made before the rule of
+    :func:`check_new_name` may also hold '.' or start with a digit)."""
     if not isinstance(name, str) or not _NAME_RE.match(name):
         raise workers.InputError(
             f"sweep name={name!r} is not a valid sweep name; use letters, digits, '_', '-' or "

@@ -490,7 +490,7 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
     stay and :func:`completed_chunks` reports them.
     """
     path = _path(store)
-    S.check_name(name)
+    S.check_new_name(name)
     if model not in workers.MODELS:
         raise InputError(f"model={model!r} is not a model; use one of {', '.join(workers.MODELS)}")
     if not isinstance(integration, workers.Integration):

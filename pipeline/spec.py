@@ -34,7 +34,6 @@ import hashlib
 import json
 import math
 import os
-import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -71,7 +70,6 @@ DIRECTION_CHOICES = ("up", "down", "both")
 CONTINUATION_AXIS = "mesh_frequency"
 SPACINGS = ("linear", "log")
 
-_NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}\Z")
 #: The keys of the ``[sweep]`` table: key -> (default, rule and meaning); docs/spec.md is
 #: generated from this (``python docs/generate.py``).
 SWEEP_KEYS: dict[str, tuple[str, str]] = {
@@ -368,9 +366,9 @@ class SweepSpec:
 
     def __post_init__(self):
         set_ = object.__setattr__
-        if not isinstance(self.name, str) or not _NAME_RE.match(self.name):
-            raise InputError(f"name={self.name!r} is not a valid sweep name; use a letter then "
-                             "letters, digits, '_' or '-' (at most 64 characters), e.g. 'demo'")
+        from catalogs._schema import check_new_name  # the one rule, shared with the store
+
+        check_new_name(self.name)
         if not isinstance(self.model, str) or self.model not in _models():
             raise InputError(f"model={self.model!r} is not a model; use one of "
                              f"{', '.join(_models())}")

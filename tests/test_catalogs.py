@@ -406,7 +406,7 @@ def test_write_chunk_validates_before_writing(sweep, tmp_path):
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    ({"name": "bad/name"}, r"sweep name='bad/name' is not a valid sweep name"),
+    ({"name": "bad/name"}, r"name='bad/name' is not a valid sweep name"),
     ({"axes": {"load": AXES["load"]}}, "must name exactly two parameters"),
     ({"axes": {"load": AXES["load"], "teeth_pinion": [20, 30]}},
      "axis 'teeth_pinion' is not a scalar parameter of model 'sdof'"),
