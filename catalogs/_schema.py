@@ -38,10 +38,12 @@ from dataclasses import dataclass
 import numpy as np
 
 import workers
+from workers.codes import NOT_COMPUTED as NOT_COMPUTED_CODE
 
 SCHEMA_VERSION = 1
 STORE_MARKER = "gearatlas_store"  # root group attribute that makes a zarr store a gearatlas store
-NOT_COMPUTED = -1  # integer fill of every integer variable (= workers.REGIME_NOT_COMPUTED)
+#: integer fill of every integer variable: the code of a point not computed yet (workers.codes)
+NOT_COMPUTED = NOT_COMPUTED_CODE
 NOT_COMPUTED_LABEL = "not_computed"
 CHUNK_DIMS = ("chunk_row", "chunk_col")
 DONE_VARIABLE = "chunk_done"
