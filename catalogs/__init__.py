@@ -11,7 +11,7 @@ Importing the package is cheap: each name is imported from its module (xarray an
 the atlas, dask for writing, matplotlib for the plots) on first use.
 """
 
-import importlib
+from workers._exports import lazy_exports
 
 #: public name -> the module that defines it (imported on first use, see ``__getattr__``)
 _LAZY = {
@@ -54,22 +54,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        try:  # a submodule not imported yet (``pipeline._submit``, ``workers.analysis``)
-            return importlib.import_module(f".{name}", __name__)
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{__name__}.{name}":  # a dependency of that submodule is missing
-                raise
-            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(module, __name__), name)
-    globals()[name] = value  # later look-ups skip __getattr__
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_LAZY])
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals())
 
 
 __all__ = [

@@ -10,7 +10,7 @@ Examples
 >>> ds = pipeline.submit("examples/demo.toml")         # doctest: +SKIP
 """
 
-import importlib
+from workers._exports import lazy_exports
 
 #: public name -> its module, imported on first use (``pipeline.cli`` starts without numpy)
 _LAZY = {
@@ -21,22 +21,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        try:  # a submodule not imported yet (``pipeline._submit``, ``workers.analysis``)
-            return importlib.import_module(f".{name}", __name__)
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{__name__}.{name}":  # a dependency of that submodule is missing
-                raise
-            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(module, __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_LAZY])
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals())
 
 
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "plan_chunks", "iter_chunks", "run_sweep",

@@ -5,10 +5,9 @@ point for inspection (:func:`run_point`). No dask here; numba is imported on the
 integration (:func:`warmup` compiles the kernel ahead of time, once per numba cache directory).
 """
 
-import importlib
-
 from ._compile import warmup
 from ._errors import InputError
+from ._exports import lazy_exports
 from .codes import Regime, Status
 from .parameters import (
     MODELS,
@@ -44,22 +43,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        try:  # a submodule not imported yet (``pipeline._submit``, ``workers.analysis``)
-            return importlib.import_module(f".{name}", __name__)
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{__name__}.{name}":  # a dependency of that submodule is missing
-                raise
-            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(module, __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_LAZY])
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals())
 
 
 __all__ = [
