@@ -13,7 +13,14 @@ import xarray as xr
 
 import workers
 from workers import InputError
-from workers.hysteresis import JUMP_DOWN, JUMP_NONE, JUMP_UP, branch_jumps, coexisting
+from workers.hysteresis import (
+    JUMP_DOWN,
+    JUMP_NONE,
+    JUMP_UP,
+    branch_jumps,
+    branch_statistics,
+    coexisting,
+)
 
 __all__ = ["DEFAULT_JUMP_THRESHOLD", "DEFAULT_COEXISTENCE_TOLERANCE", "continued_axis", "jumps",
            "jump_counts", "coexistence", "hysteresis_intervals"]
@@ -119,33 +126,15 @@ def coexistence(ds: xr.Dataset, tolerance: float | None = None) -> xr.DataArray:
         out.attrs = {"long_name": "coexisting attractors (up and down sweeps differ)",
                      "units": "1", "coexistence_tolerance": tolerance}
         return out.rename("coexistence")
-    amplitude, mean = _branch(ds)
+    names = ("regime", "period", "dte_rms", "poincare_dte")
 
-    spread = ds["poincare_dte"].std("poincare")
-    samples = ds.sizes["poincare"]
+    def block(*arrays):  # one stored chunk of both sweeps, compared as the chunk task does
+        up, down = (branch_statistics(*arrays[k:k + 4]) for k in (0, 4))
+        return coexisting(up, down, tolerance)
 
-    def side(d):
-        return {"regime": ds["regime"].sel(direction=d).data,
-                "period": ds["period"].sel(direction=d).data,
-                "dte_rms": amplitude.sel(direction=d).data,
-                "poincare_mean": mean.sel(direction=d).data,
-                "poincare_std": spread.sel(direction=d).data}
-
-    import dask.array as da
-
-    up, down = side("up"), side("down")
-    names = list(up)
-    k = len(names)
-
-    def block(*a):
-        return coexisting({**dict(zip(names, a[:k], strict=True)), "samples": samples},
-                          {**dict(zip(names, a[k:], strict=True)), "samples": samples},
-                          tolerance)
-
-    data = da.map_blocks(block, *[da.asarray(up[k]) for k in names],
-                         *[da.asarray(down[k]) for k in names], dtype=bool)
-    template = ds["regime"].sel(direction="up", drop=True)
-    out = xr.DataArray(data, dims=template.dims, coords=template.coords)
+    args = [ds[v].sel(direction=d, drop=True) for d in ("up", "down") for v in names]
+    out = xr.apply_ufunc(block, *args, input_core_dims=[[], [], [], ["poincare"]] * 2,
+                         dask="parallelized", output_dtypes=[bool])
     out.attrs = {"long_name": "coexisting attractors (up and down sweeps differ)", "units": "1",
                  "coexistence_tolerance": tolerance}
     return out.rename("coexistence")

@@ -229,31 +229,21 @@ def _relabel_chunk(group, sl: tuple[slice, slice], thresholds: Thresholds,
 
 
 def _hysteresis_chunk(group, sl, spec, thresholds: Thresholds, dry_run: bool) -> None:
-    from workers.hysteresis import branch_jumps, branch_statistics, coexisting
+    from workers.hysteresis import chunk_flags
 
-    axis = spec.continue_along
-    rms, dte = group["dte_rms"][sl], group["poincare_dte"][sl]
-    mean = dte.mean(axis=-1)
+    stored = {v: group[v][sl] for v in ("regime", "period", "dte_rms", "poincare_dte")}
     if spec.direction == "both":  # (n0, n1, direction, ...): up then down
-        jumps = []
-        for k, d in enumerate(("up", "down")):
-            j = branch_jumps(np.moveaxis(rms[:, :, k], axis, -1),
-                             np.moveaxis(mean[:, :, k], axis, -1), thresholds.jump_threshold,
-                             reverse=d == "down")
-            jumps.append(np.moveaxis(j, -1, axis))
-        jump = np.stack(jumps, axis=2)
-        regime, period = group["regime"][sl], group["period"][sl]
-
-        def stats(k):
-            return branch_statistics(regime[:, :, k], period[:, :, k], rms[:, :, k],
-                                     dte[:, :, k])
-
-        coex = coexisting(stats(0), stats(1), thresholds.coexistence_tolerance).astype(np.int8)
-        if not dry_run:
-            group["coexistence"][sl] = coex
+        per = {d: {v: a[:, :, k] for v, a in stored.items()}
+               for k, d in enumerate(("up", "down"))}
     else:
-        j = branch_jumps(np.moveaxis(rms, axis, -1), np.moveaxis(mean, axis, -1),
-                         thresholds.jump_threshold, reverse=spec.direction == "down")
-        jump = np.moveaxis(j, -1, axis)
+        per = {spec.direction: stored}
+    flags = chunk_flags(per, spec.continue_along, thresholds.jump_threshold,
+                        thresholds.coexistence_tolerance)
+    if spec.direction == "both":
+        jump = np.stack([flags["jump"]["up"], flags["jump"]["down"]], axis=2)
+        if not dry_run:
+            group["coexistence"][sl] = flags["coexistence"]
+    else:
+        jump = flags["jump"][spec.direction]
     if not dry_run:
         group["jump"][sl] = jump.astype(group["jump"].dtype)

@@ -316,34 +316,26 @@ def run_continuation(model: str, params: dict | None, varying: dict[str, np.ndar
     length 2 right after the chunk's two axes (up, down), and ``coexistence`` (int8, 1 where
     :func:`workers.hysteresis.coexisting` at ``thresholds.coexistence_tolerance``) is added.
     """
-    from .hysteresis import branch_jumps, branch_statistics, coexisting
+    from .hysteresis import chunk_flags
 
     thresholds = thresholds or Thresholds()
     if not directions or any(d not in DIRECTIONS for d in directions) or \
             len(set(directions)) != len(directions):
         raise InputError(f"directions={directions!r} must be ('up',), ('down',) or "
                          "('up', 'down')")
-    per = {}
-    for d in directions:
-        res = run_chunk(model, params, varying, integration=integration, thresholds=thresholds,
+    per = {d: run_chunk(model, params, varying, integration=integration, thresholds=thresholds,
                         continue_along=continue_along, reverse=d == "down").variables()
-        mean = res["poincare_dte"].mean(axis=-1)
-        jump = branch_jumps(np.moveaxis(res["dte_rms"], continue_along, -1),
-                            np.moveaxis(mean, continue_along, -1), thresholds.jump_threshold,
-                            reverse=d == "down")
-        res["jump"] = np.moveaxis(jump, -1, continue_along)
-        per[d] = res
+           for d in directions}
+    flags = chunk_flags(per, continue_along, thresholds.jump_threshold,
+                        thresholds.coexistence_tolerance)
+    for d, res in per.items():
+        res["jump"] = flags["jump"][d]
     if len(directions) == 1:
         return ChunkVariables(per[directions[0]])
     up, down = (per[d] for d in DIRECTIONS)
-
-    def stats(r):
-        return branch_statistics(r["regime"], r["period"], r["dte_rms"], r["poincare_dte"])
-
     axis = up["regime"].ndim  # right after the chunk axes
     out = ChunkVariables({k: np.stack([up[k], down[k]], axis=axis) for k in up})
-    out["coexistence"] = coexisting(stats(up), stats(down),
-                                    thresholds.coexistence_tolerance).astype(np.int8)
+    out["coexistence"] = flags["coexistence"]
     return out
 
 

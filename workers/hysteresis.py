@@ -11,20 +11,20 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["JUMP_NONE", "JUMP_UP", "JUMP_DOWN", "branch_jumps", "branch_statistics",
-           "coexisting"]
+           "coexisting", "chunk_flags"]
 
 JUMP_NONE, JUMP_UP, JUMP_DOWN = 0, 1, 2
 
 
 def branch_jumps(amplitude: np.ndarray, mean: np.ndarray, threshold: float, *,
-                 reverse: bool = False) -> np.ndarray:
+                 reverse: bool = False, axis: int = -1) -> np.ndarray:
     """Where the continued branch jumps, marked at the first point after the jump.
 
     Parameters
     ----------
     amplitude, mean : ndarray, (..., n)
-        DTE rms and mean Poincare DTE of each point, the continued axis last, in increasing
-        parameter order. NaN (not computed, unbounded) never jumps.
+        DTE rms and mean Poincare DTE of each point, the continued axis ``axis`` (default
+        last), in increasing parameter order. NaN (not computed, unbounded) never jumps.
     threshold : float
         A jump is a change between neighbours of more than ``threshold`` in either statistic
         (half-backlash units).
@@ -34,13 +34,13 @@ def branch_jumps(amplitude: np.ndarray, mean: np.ndarray, threshold: float, *,
 
     Returns
     -------
-    ndarray of int8, (..., n)
+    ndarray of int8, shaped like ``amplitude``
         :data:`JUMP_UP` where the amplitude (or, if only it jumped, the mean) rose across the
         jump in the direction of travel, :data:`JUMP_DOWN` where it fell, :data:`JUMP_NONE`
         elsewhere (and at the first point of the sweep).
     """
-    amp = np.asarray(amplitude, dtype=float)
-    mu = np.asarray(mean, dtype=float)
+    amp = np.moveaxis(np.asarray(amplitude, dtype=float), axis, -1)
+    mu = np.moveaxis(np.asarray(mean, dtype=float), axis, -1)
     if reverse:
         amp, mu = amp[..., ::-1], mu[..., ::-1]
     d_amp = np.diff(amp, axis=-1)
@@ -51,7 +51,7 @@ def branch_jumps(amplitude: np.ndarray, mean: np.ndarray, threshold: float, *,
     out = np.zeros(amp.shape, dtype=np.int8)
     jump = big_amp | big_mean  # False where either side is NaN
     out[..., 1:] = np.where(jump, np.where(rise, JUMP_UP, JUMP_DOWN), JUMP_NONE)
-    return out[..., ::-1] if reverse else out
+    return np.moveaxis(out[..., ::-1] if reverse else out, -1, axis)
 
 
 def branch_statistics(regime, period, dte_rms, poincare_dte) -> dict:
@@ -89,3 +89,24 @@ def coexisting(up: dict[str, np.ndarray], down: dict[str, np.ndarray],
         differ |= gap > tolerance + noise
     computed = (np.asarray(up["regime"]) >= 0) & (np.asarray(down["regime"]) >= 0)
     return differ & computed
+
+
+def chunk_flags(per: dict, continue_along: int, jump_threshold: float,
+                coexistence_tolerance: float) -> dict:
+    """The derived flags of one continuation chunk, from its results per sweep direction.
+
+    ``per`` maps 'up' and/or 'down' to that sweep's ``regime``, ``period``, ``dte_rms`` and
+    ``poincare_dte`` arrays (the chunk's axes first, ``continue_along`` the continued one).
+    Returns ``{"jump": {direction: int8 flags}}``, with ``"coexistence"`` (int8, 1 where the up
+    and down sweeps differ) when both directions are given. The pipeline's chunk task and
+    ``gearatlas reclassify`` both compute the stored ``jump`` and ``coexistence`` here.
+    """
+    out: dict = {"jump": {
+        d: branch_jumps(r["dte_rms"], np.asarray(r["poincare_dte"]).mean(axis=-1),
+                        jump_threshold, reverse=d == "down", axis=continue_along)
+        for d, r in per.items()}}
+    if set(per) == {"up", "down"}:
+        up, down = (branch_statistics(per[d]["regime"], per[d]["period"], per[d]["dte_rms"],
+                                      per[d]["poincare_dte"]) for d in ("up", "down"))
+        out["coexistence"] = coexisting(up, down, coexistence_tolerance).astype(np.int8)
+    return out
