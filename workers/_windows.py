@@ -13,9 +13,13 @@ two consecutive windows agree or the point's ``period_budget`` is spent:
 * a period found only at ``loose_period_tolerance`` is still settling: another window;
 * an aperiodic response (quasiperiodic, chaotic, or attracting without a period) is final when
   the last two windows give the same label, with the LLE pooled over the run of consecutive
-  aperiodic windows; a chaotic label also waits until the pool holds ``lle_sample_periods``
-  periods, so that its exponent has converged as well. A window that finds a period after
-  aperiodic ones (transient chaos collapsing onto an orbit) restarts the count.
+  aperiodic windows, unless a non-chaotic one's section is still shrinking towards some period
+  n <= ``max_period``; a chaotic label also waits until the pool holds ``lle_sample_periods``
+  periods (its exponent has converged as well) and the point has run ``chaos_min_periods`` in
+  all (most transient chaos collapses before). The windows between the two run without the
+  LLE, only watching for a collapse. A window that finds a period after aperiodic ones
+  (transient chaos collapsing onto an orbit) restarts the count; an orbit found in a window
+  without the LLE gets one more window with it.
 
 A point still not final when the next window would exceed its budget keeps its last label with
 status ``unconverged`` (when the label was otherwise ``ok``). The stored Poincare samples,
@@ -151,16 +155,16 @@ def _call_kernel(inp: _Inputs, buf: _Buffers, integration: Integration,
         buf.final, buf.perturbed, buf.used, buf.blow)
 
 
-def _pooled_lle(pool: np.ndarray, count: np.ndarray, windows: np.ndarray, periods: np.ndarray,
+def _pooled_lle(pool: np.ndarray, count: np.ndarray, periods: np.ndarray, window: int,
                 ) -> tuple[np.ndarray, np.ndarray]:
-    """LLE and error bar of each point from its first ``count`` pooled log growths, in
-    ``4 * windows`` blocks (4 per window, as for a single window)."""
+    """LLE and error bar of each point from its first ``count`` pooled log growths (a whole
+    number of windows of ``window`` periods), in 4 blocks per window, as for a single window."""
     lle = np.full(count.shape, np.nan)
     err = np.full(count.shape, np.nan)
-    for c, w in sorted(set(zip(count.tolist(), windows.tolist(), strict=True))):
-        sel = (count == c) & (windows == w)
+    for c in sorted(set(count.tolist())):
+        sel = count == c
         lle[sel], err[sel] = analysis.lyapunov_estimate(pool[sel, :c], periods[sel],
-                                                        n_blocks=4 * w)
+                                                        n_blocks=4 * (c // window))
     return lle, err
 
 
@@ -231,8 +235,7 @@ def integrate_points(model: str, groups: list[DimensionlessGroups], integration:
     if integration.converge:
         max_windows = integration.period_budget // ns + 1
     pool = np.full((n, ns * max_windows if integration.lle else 0), np.nan)
-    pool_count = np.zeros(n, dtype=np.int64)
-    pool_windows = np.zeros(n, dtype=np.int64)
+    pool_count = np.zeros(n, dtype=np.int64)  # a whole number of windows
     prev_regime = np.full(n, -1, dtype=np.int16)
     prev_aperiodic = np.zeros(n, dtype=bool)
     total = np.zeros(n, dtype=np.int64)  # periods integrated so far
@@ -269,9 +272,7 @@ def integrate_points(model: str, groups: list[DimensionlessGroups], integration:
                 c = np.where(carry[add], pool_count[a], 0)
                 pool[a[:, None], c[:, None] + np.arange(ns)] = buf.lle_log[a]
                 pool_count[a] = c + ns
-                pool_windows[a] = np.where(carry[add], pool_windows[a] + 1, 1)
-                lle, err = _pooled_lle(pool[active], pool_count[active], pool_windows[active],
-                                       inp.periods[active])
+                lle, err = _pooled_lle(pool[active], pool_count[active], inp.periods[active], ns)
             else:
                 lle = err = np.full(active.size, np.nan)
             met = _metrics(buf, active, integration, thresholds, (tight, loose), lle, err)
