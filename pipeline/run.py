@@ -388,18 +388,14 @@ def _stream(client, spec: SweepSpec, todo, todo_points: int, writer, summary: Sw
 
     def submit(chunk: Chunk, key: str) -> None:
         in_flight[key] = chunk
-        if spec.directions:  # both ways (or one, with its jump flags): one task per chunk
-            task = client.submit(
-                _workers.run_continuation, spec.model, spec.resolved_params, chunk.varying(),
-                integration=spec.integration, thresholds=spec.thresholds,
-                continue_along=spec.continue_along, directions=spec.directions, key=key,
-                retries=TASK_RETRIES, pure=False)
-        else:
-            task = client.submit(
-                _workers.run_chunk, spec.model, spec.resolved_params, chunk.varying(),
-                integration=spec.integration, thresholds=spec.thresholds,
-                continue_along=spec.continue_along, key=key, retries=TASK_RETRIES, pure=False)
-        queue.add(task)
+        # with a direction, both ways (or one) with the jump flags, still one task per chunk
+        run, extra = ((_workers.run_continuation, {"directions": spec.directions})
+                      if spec.directions else (_workers.run_chunk, {}))
+        queue.add(client.submit(
+            run, spec.model, spec.resolved_params, chunk.varying(),
+            integration=spec.integration, thresholds=spec.thresholds,
+            continue_along=spec.continue_along, key=key, retries=TASK_RETRIES, pure=False,
+            **extra))
 
     def top_up() -> None:
         bound = limit()
