@@ -330,11 +330,14 @@ def _attr_value(v: Any) -> Any:
     return v
 
 
-def bytes_per_point(model: str, integration: workers.Integration) -> int:
-    """Uncompressed bytes that one grid point takes in the arrays of a sweep."""
+def bytes_per_point(model: str, integration: workers.Integration,
+                    direction: str | None = None) -> int:
+    """Uncompressed bytes that one grid point takes in the arrays of a sweep (with its
+    ``direction``: the jump flags, and both sweeps and the coexistence flag for 'both')."""
     extra = S.extra_dim_sizes(model, integration)
     return sum(np.dtype(v.dtype).itemsize * (extra[v.extra_dim] if v.extra_dim else 1)
-               for v in S.VARIABLES.values())
+               * (len(S.DIRECTION_VALUES) if per_direction else 1)
+               for v, per_direction in S.sweep_variables(direction).values())
 
 
 def _compressors() -> tuple:
@@ -433,12 +436,6 @@ def _is_array(path: str) -> bool:
             return json.load(fh).get("node_type") == "array"
     except (OSError, ValueError):
         return False
-
-
-def _complete(path: str, name: str, direction: str | None = None) -> bool:
-    """Whether every array of the sweep group exists (its creation was not interrupted)."""
-    return all(_is_array(os.path.join(path, name, v))
-               for v in (*S.sweep_variables(direction), S.DONE_VARIABLE))
 
 
 def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict[str, str],

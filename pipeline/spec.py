@@ -506,7 +506,7 @@ class SweepSpec:
                              f"{self.axes[1].name}={self.chunks[1]} make {g0} x {g1} = "
                              f"{g0 * g1} chunks, more than the limit of {MAX_CHUNKS} chunks per "
                              "sweep; use larger chunks")
-        raw = bytes_per_point(self.model, self.integration) * self.size
+        raw = bytes_per_point(self.model, self.integration, self.direction) * self.size
         if raw > MAX_STORE_BYTES:
             raise InputError(f"the sweep would store {raw / 1e12:.3g} TB uncompressed "
                              f"({self.size} points x {raw // self.size} bytes), more than the "
