@@ -24,6 +24,8 @@ Usage (from the repository root)::
     python benchmarks/startup.py                      # against commit 15e310f, ~15 min on 2 cores
     python benchmarks/startup.py --old /path/to/tree  # against another tree
     python benchmarks/startup.py --smoke              # this tree only, reduced, seconds
+    python benchmarks/startup.py --old TREE --kernel-only --rounds 5
+                                  # the guard of a kernel change: compile and ms per point
 
 Writes ``benchmarks/results/startup.md`` and ``startup.json`` (see ``_common.py``).
 """
@@ -200,6 +202,9 @@ def main() -> None:
                    help=f"the tree to compare with (default: commit {OLD_COMMIT}, exported "
                    "with git archive; 'none': this tree only)")
     p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (default 3)")
+    p.add_argument("--kernel-only", action="store_true",
+                   help="only the cold compile and the kernel's ms per point: the guard of a "
+                   "kernel restructuring (writes kernel_guard.md)")
     args = p.parse_args()
     if args.wait_quiet:
         C.wait_quiet(args.wait_quiet)
@@ -227,6 +232,8 @@ def main() -> None:
     if args.smoke:
         commands = {k: v for k, v in commands.items()
                     if v[0] in ("--help", "list") or v[-1] == "friction"}
+    if args.kernel_only:
+        commands = {}
     res: dict[str, dict[str, list[float]]] = {k: {} for k in trees}
 
     def add(k: str, key: str, value: float) -> None:
@@ -244,7 +251,8 @@ def main() -> None:
                 for label, cli in commands.items():
                     add(k, label, _cli(tree, warm[k], cli, tmp))
                 integration = SMOKE_INTEGRATION if args.smoke else ""
-                for which in ("warm",) if args.smoke else ("cold", "warm"):
+                for which in () if args.kernel_only else ("warm",) if args.smoke else (
+                        "cold", "warm"):
                     spec = tmp / f"demo-{k}-{which}-{r}.toml"
                     spec.write_text(SPEC.format(name="demo", store=tmp / f"{spec.stem}.zarr",
                                                 integration=integration))
@@ -291,7 +299,9 @@ def main() -> None:
         "kernel: process CPU time, best of 3 calls of run_chunk on 8 default points (default "
         "gear6dof, Integration() defaults, mesh_frequency 0.4 .. 2.4)",
     ]
-    C.write_results(args.out, "startup", title="Start-up: compile, CLI latency, first chunk",
+    name, title = ("kernel_guard", "Kernel guard: cold compile and kernel speed") if (
+        args.kernel_only) else ("startup", "Start-up: compile, CLI latency, first chunk")
+    C.write_results(args.out, name, title=title,
                     sections=[("Old and new side by side", table)], notes=notes,
                     figures=figures, started=started, foreign=foreign.as_dict(),
                     smoke=args.smoke)

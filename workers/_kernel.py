@@ -24,6 +24,7 @@ driver passes every argument with one fixed type, so each dispatcher has one sig
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -39,6 +40,65 @@ STATUS_BOUND = int(Status.BOUND_EXCEEDED)
 N_STATS = 6  # sum X, sum X^2, min X, max X, steps separated, steps in back contact
 #: rows appended to each point's table: 3 per substep of each split step
 SPLIT_ROWS = 3 * MAX_SPLITS * MAX_SUBSTEPS
+
+
+class PointInputs(NamedTuple):
+    """The per-point inputs of a chunk, tabulated once per run (the first axis is the point).
+
+    ``tables[p]`` holds the :func:`workers._model.tabulate` rows of point p (2 N half-step
+    phases) followed by the ``SPLIT_ROWS`` rows of :func:`workers._model.tabulate_splits` (its
+    split steps' substeps, 3 rows each); ``split_step``, ``split_n_sub`` and
+    ``split_fraction`` are that function's other arrays; ``pparams`` the
+    :func:`workers._model.point_parameters`; ``periods`` the mesh period ``2 pi / Omega``
+    (dimensionless time). ``model_id`` is :data:`workers._model.MODEL_IDS` of the model.
+    """
+
+    model_id: int
+    tables: np.ndarray
+    split_step: np.ndarray
+    split_n_sub: np.ndarray
+    split_fraction: np.ndarray
+    pparams: np.ndarray
+    periods: np.ndarray
+
+
+class KernelSettings(NamedTuple):
+    """The scalar settings of one kernel call, by name (numba reads a namedtuple's fields as
+    constants of one type each, so this is one argument, not eleven that could be swapped).
+
+    Counts are mesh periods unless stated; see :class:`workers.Integration` and
+    :class:`workers.Thresholds` for their meaning.
+    """
+
+    n_transient: int  #: transient periods at most
+    n_sample: int  #: sampled periods of the window
+    stride: int  #: steps between two stored series samples
+    with_lle: bool  #: integrate the perturbed trajectory (LLE)
+    d0: float  #: LLE separation (dimensionless state units)
+    adaptive: bool  #: stop the transient once the section has settled
+    settle: int  #: periods the section must repeat for (adaptive transient)
+    min_transient: int  #: periods before the adaptive test may stop the transient
+    max_period: int  #: largest period the adaptive test looks for
+    settle_tol: float  #: relative repeat tolerance of the adaptive test
+    bound: float  #: blow-up bound on any state component
+
+
+class KernelOutputs(NamedTuple):
+    """The arrays the kernel fills, for the points it integrates (the first axis is the point;
+    ``initial``, ``final`` and ``perturbed`` states, ``poincare`` (point, period, state),
+    ``series`` and ``series_velocity`` (point, sample), ``stats`` (point, ``N_STATS``),
+    ``lle_log`` (point, period), ``used`` transient periods and ``status`` blow-up code)."""
+
+    initial: np.ndarray
+    poincare: np.ndarray
+    series: np.ndarray
+    series_velocity: np.ndarray
+    stats: np.ndarray
+    lle_log: np.ndarray
+    final: np.ndarray
+    perturbed: np.ndarray
+    used: np.ndarray
+    status: np.ndarray
 
 
 @njit(**INLINE_FLAGS)
@@ -380,28 +440,99 @@ def _settled(y, n_used, ring, hist, counts, max_period, settle, min_transient, t
 
 
 @njit(**NJIT_FLAGS)
-def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction,
-                     pparams, periods, y_start, order, source, n_transient,
-                     n_sample, stride, with_lle, d0,
-                     adaptive, settle, min_transient, max_period, settle_tol, bound,
-                     initial, poincare, series, series_velocity, stats, lle_log,
-                     final, perturbed, used, status):
-    """Integrate every point of a chunk; see :func:`workers._run.run_chunk` for the meaning.
+def _renormalize(y, yp, d0):
+    """Put ``yp`` back at distance ``d0`` from ``y`` along their separation (along the
+    diagonal when that is zero or not finite); the log of the separation's growth over
+    ``d0`` (NaN in the second case)."""
+    dim = y.shape[0]
+    dist = 0.0
+    for d in range(dim):
+        dist += (yp[d] - y[d]) ** 2
+    dist = math.sqrt(dist)
+    if dist > 0.0 and math.isfinite(dist):
+        for d in range(dim):
+            yp[d] = y[d] + (yp[d] - y[d]) * (d0 / dist)
+        return math.log(dist / d0)
+    norm = 1.0 / math.sqrt(dim)
+    for d in range(dim):
+        yp[d] = y[d] + d0 * norm
+    return np.nan
 
-    Points are processed in ``order``; point p starts from ``final[source[p]]`` when
-    ``source[p] >= 0`` (continuation) and from ``y_start[p]`` otherwise. ``tables[p]`` holds
-    the :func:`workers._model.tabulate` rows of point p followed by the ``SPLIT_ROWS`` rows of
-    :func:`workers._model.tabulate_splits` (its split steps' substeps, 3 rows each), and
-    ``split_*[p]`` its other arrays. With the LLE, the perturbed
-    trajectory starts from ``perturbed[p]`` (rescaled to the distance ``d0``) where that row
-    is finite, else from the state offset by ``d0`` along the diagonal, and ``perturbed[p]``
-    is left holding its end state, so that a later call continuing the point continues the
-    separation already aligned with the most expanding direction.
+
+@njit(**INLINE_FLAGS)
+def _transient(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off, series,
+               series_velocity, p, per_window, acc, ring, hist, counts, ks, st):
+    """The transient of one point from ``y`` (in place): up to ``ks.n_transient`` periods,
+    stopped early when the state blows up or (``ks.adaptive``) the section has settled
+    (:func:`_settled`). Returns the blow-up status and the periods used."""
+    counts[:] = 0
+    n_used = 0
+    while st == STATUS_OK and n_used < ks.n_transient:
+        _period(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off, series,
+                series_velocity, p, n_used * per_window, ks.stride, acc)  # m0 unread
+        n_used += 1
+        st = _check(y, ks.bound)
+        if ks.adaptive and st == STATUS_OK:
+            if _settled(y, n_used, ring, hist, counts, ks.max_period, ks.settle,
+                        ks.min_transient, ks.settle_tol):
+                break
+    return st, n_used
+
+
+@njit(**INLINE_FLAGS)
+def _sample(model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on, off,
+            p, per_window, acc, ks, out, st):
+    """The sampled window of one point from ``y`` (in place): ``ks.n_sample`` periods with
+    the section, the statistics and the series recorded into ``out``, and with ``ks.with_lle``
+    the perturbed trajectory ``yp`` beside it, renormalised every period (its log growth into
+    ``out.lle_log``). Returns the blow-up status.
+
+    The perturbed trajectory's period is a second call of the same compiled :func:`_period`
+    (``off``: nothing recorded), not a second copy of the step loop.
+    """
+    acc[0] = 0.0
+    acc[1] = 0.0
+    acc[2] = np.inf
+    acc[3] = -np.inf
+    acc[4] = 0.0
+    acc[5] = 0.0
+    dim = y.shape[0]
+    k = 0
+    while st == STATUS_OK and k < ks.n_sample:
+        for d in range(dim):
+            out.poincare[p, k, d] = y[d]
+        _period(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on, out.series,
+                out.series_velocity, p, k * per_window, ks.stride, acc)
+        if ks.with_lle:
+            _period(model_id, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off,
+                    out.series, out.series_velocity, p, k * per_window, ks.stride, acc)
+        st = _check(y, ks.bound)
+        if ks.with_lle and st == STATUS_OK:
+            out.lle_log[p, k] = _renormalize(y, yp, ks.d0)
+        k += 1
+    return st
+
+
+@njit(**NJIT_FLAGS)
+def _integrate_chunk(inp, y_start, order, source, ks, out):
+    """Integrate every point of a chunk: ``inp`` a :class:`PointInputs`, ``ks`` the
+    :class:`KernelSettings`, ``out`` the :class:`KernelOutputs` it fills; see
+    :func:`workers._run.run_chunk` for the meaning of the results.
+
+    Points are processed in ``order``; point p starts from ``out.final[source[p]]`` when
+    ``source[p] >= 0`` (continuation) and from ``y_start[p]`` otherwise, runs its transient
+    (:func:`_transient`) and its sampled window (:func:`_sample`). With the LLE, the perturbed
+    trajectory starts from ``out.perturbed[p]`` (put back at the distance ``ks.d0``) where that
+    row is finite, else from the state offset by ``d0`` along the diagonal, and
+    ``out.perturbed[p]`` is left holding its end state, so that a later call continuing the
+    point continues the separation already aligned with the most expanding direction.
 
     Every period of either trajectory goes through :func:`_period`, called with the same
     argument types everywhere (``record`` a plain bool, not a literal), so that it compiles
     once.
     """
+    model_id = inp.model_id
+    tables = inp.tables
     n_points = tables.shape[0]
     n2 = tables.shape[1] - SPLIT_ROWS
     spp = n2 // 2
@@ -411,87 +542,42 @@ def _integrate_chunk(model_id, tables, split_step, split_n_sub, split_fraction,
     ys = np.empty(dim)  # start state of the current step (backlash-crossing refinement)
     work = np.empty((6, tables.shape[2]))
     acc = np.empty(N_STATS)
-    ring = np.empty((max_period + 1, dim))
-    hist = np.empty((settle + 1, max_period + 1))
-    counts = np.zeros(max_period + 1, dtype=np.int64)
+    ring = np.empty((ks.max_period + 1, dim))
+    hist = np.empty((ks.settle + 1, ks.max_period + 1))
+    counts = np.zeros(ks.max_period + 1, dtype=np.int64)
     on = n_points >= 0  # True and False as plain bools (literals would compile _period twice)
     off = n_points < 0
-    per_window = spp // stride  # m0 of _period always a product: an int64, never a literal
+    per_window = spp // ks.stride  # m0 of _period always a product: an int64, never a literal
+    final = out.final
+    perturbed = out.perturbed
     for q in range(order.shape[0]):
         p = order[q]
         src = source[p]
         for d in range(dim):
             y[d] = final[src, d] if src >= 0 else y_start[p, d]
-            initial[p, d] = y[d]
+            out.initial[p, d] = y[d]
         table = tables[p]
-        sstep = split_step[p]
-        snsub = split_n_sub[p]
-        sfrac = split_fraction[p]
-        pr = pparams[p]
+        sstep = inp.split_step[p]
+        snsub = inp.split_n_sub[p]
+        sfrac = inp.split_fraction[p]
+        pr = inp.pparams[p]
         pp = (pr[0], pr[1], pr[2], pr[3], pr[4], pr[5], pr[6], pr[7])
-        h = periods[p] / spp
-        st = _check(y, bound)
-        # --- transient ---------------------------------------------------------------------
-        counts[:] = 0
-        n_used = 0
-        while st == STATUS_OK and n_used < n_transient:
-            _period(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off, series,
-                    series_velocity, p, n_used * per_window, stride, acc)  # m0 unread
-            n_used += 1
-            st = _check(y, bound)
-            if adaptive and st == STATUS_OK:
-                if _settled(y, n_used, ring, hist, counts, max_period, settle, min_transient,
-                            settle_tol):
-                    break
-        used[p] = n_used
-        # --- sampled window ----------------------------------------------------------------
-        acc[0] = 0.0
-        acc[1] = 0.0
-        acc[2] = np.inf
-        acc[3] = -np.inf
-        acc[4] = 0.0
-        acc[5] = 0.0
-        if with_lle:
-            dist = 0.0
+        h = inp.periods[p] / spp
+        st = _check(y, ks.bound)
+        st, n_used = _transient(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work,
+                                off, out.series, out.series_velocity, p, per_window, acc,
+                                ring, hist, counts, ks, st)
+        out.used[p] = n_used
+        if ks.with_lle:
             for d in range(dim):
-                dist += (perturbed[p, d] - y[d]) ** 2
-            dist = math.sqrt(dist)
-            if dist > 0.0 and math.isfinite(dist):
-                for d in range(dim):
-                    yp[d] = y[d] + (perturbed[p, d] - y[d]) * (d0 / dist)
-            else:
-                norm = 1.0 / math.sqrt(dim)
-                for d in range(dim):
-                    yp[d] = y[d] + d0 * norm
-        k = 0
-        while st == STATUS_OK and k < n_sample:
-            for d in range(dim):
-                poincare[p, k, d] = y[d]
-            _period(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on, series,
-                    series_velocity, p, k * per_window, stride, acc)
-            if with_lle:
-                _period(model_id, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off,
-                        series, series_velocity, p, k * per_window, stride, acc)
-            st = _check(y, bound)
-            if with_lle and st == STATUS_OK:
-                dist = 0.0
-                for d in range(dim):
-                    dist += (yp[d] - y[d]) ** 2
-                dist = math.sqrt(dist)
-                if dist > 0.0 and math.isfinite(dist):
-                    lle_log[p, k] = math.log(dist / d0)
-                    for d in range(dim):
-                        yp[d] = y[d] + (yp[d] - y[d]) * (d0 / dist)
-                else:
-                    lle_log[p, k] = np.nan
-                    norm = 1.0 / math.sqrt(dim)
-                    for d in range(dim):
-                        yp[d] = y[d] + d0 * norm
-            k += 1
+                yp[d] = perturbed[p, d]
+            _renormalize(y, yp, ks.d0)
+        st = _sample(model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on,
+                     off, p, per_window, acc, ks, out, st)
         for c in range(N_STATS):
-            stats[p, c] = acc[c]
-        status[p] = st
+            out.stats[p, c] = acc[c]
+        out.status[p] = st
         for d in range(dim):
             final[p, d] = y[d]
-            if with_lle:
+            if ks.with_lle:
                 perturbed[p, d] = yp[d]

@@ -34,12 +34,18 @@ last window, so points are processed in waves along the continuation axis.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from . import _compile, analysis
-from ._kernel import N_STATS, SPLIT_ROWS, _integrate_chunk
+from ._kernel import (
+    N_STATS,
+    SPLIT_ROWS,
+    KernelOutputs,
+    KernelSettings,
+    PointInputs,
+    _integrate_chunk,
+)
 from ._model import (
     MAX_SPLITS,
     MAX_SUBSTEPS,
@@ -66,23 +72,10 @@ _SCALARS = ("regime", "period", "status", "lle", "lle_error", "dte_mean", "dte_r
             "dte_peak_to_peak", "separation_fraction", "backside_fraction")
 
 
-@dataclass
-class _Inputs:
-    """The kernel's per-point inputs for ``n`` points, tabulated once per chunk."""
-
-    model_id: int
-    tables: np.ndarray
-    split_step: np.ndarray
-    split_n_sub: np.ndarray
-    split_fraction: np.ndarray
-    pparams: np.ndarray
-    periods: np.ndarray
-
-
-def _tabulate(model: str, groups: list[DimensionlessGroups], spp: int) -> _Inputs:
+def _tabulate(model: str, groups: list[DimensionlessGroups], spp: int) -> PointInputs:
     n = len(groups)
-    inp = _Inputs(
-        model_id=MODEL_IDS[model],
+    inp = PointInputs(
+        model_id=int(MODEL_IDS[model]),
         # the table rows, then the rows of the split steps' substeps (3 each)
         tables=np.zeros((n, 2 * spp + SPLIT_ROWS, N_COEF)),
         split_step=np.empty((n, MAX_SPLITS + 1), dtype=np.int64),
@@ -118,12 +111,19 @@ class _Buffers:
         self.used = np.zeros(n, dtype=np.int32)
         self.blow = np.zeros(n, dtype=np.int8)
 
+    def kernel_outputs(self) -> KernelOutputs:
+        """The arrays the kernel fills, by name."""
+        return KernelOutputs(initial=self.initial, poincare=self.poincare, series=self.series,
+                             series_velocity=self.series_velocity, stats=self.stats,
+                             lle_log=self.lle_log, final=self.final, perturbed=self.perturbed,
+                             used=self.used, status=self.blow)
+
     def clear(self, rows: np.ndarray) -> None:
         for a in (self.poincare, self.series, self.series_velocity, self.stats, self.lle_log):
             a[rows] = np.nan
 
 
-def _run_kernel(inp: _Inputs, buf: _Buffers, integration: Integration, thresholds: Thresholds,
+def _run_kernel(inp: PointInputs, buf: _Buffers, integration: Integration, thresholds: Thresholds,
                 order: np.ndarray, source: np.ndarray, y_start: np.ndarray,
                 n_transient: int, with_lle: bool | None = None) -> None:
     if not order.size:
@@ -134,25 +134,25 @@ def _run_kernel(inp: _Inputs, buf: _Buffers, integration: Integration, threshold
                  with_lle)
 
 
-def _call_kernel(inp: _Inputs, buf: _Buffers, integration: Integration,
+def _call_kernel(inp: PointInputs, buf: _Buffers, integration: Integration,
                  thresholds: Thresholds, order: np.ndarray, source: np.ndarray,
                  y_start: np.ndarray, n_transient: int, with_lle: bool | None = None) -> None:
     with_lle = integration.lle if with_lle is None else with_lle
     spp = integration.steps_per_period
     # every argument with one fixed type (Python int, float and bool; C-contiguous int64 and
     # float64 arrays), so that the kernel is compiled for one signature only
+    settings = KernelSettings(
+        n_transient=int(n_transient), n_sample=int(integration.sample_periods),
+        stride=int(spp // integration.spectrum_samples_per_period), with_lle=bool(with_lle),
+        d0=float(integration.lle_perturbation), adaptive=bool(integration.adaptive_transient),
+        settle=int(integration.settle_periods),
+        min_transient=int(integration.min_transient_periods),
+        max_period=int(integration.max_period), settle_tol=float(thresholds.period_tolerance),
+        bound=float(thresholds.blowup_bound))
     _integrate_chunk(
-        int(inp.model_id), inp.tables, inp.split_step, inp.split_n_sub, inp.split_fraction,
-        inp.pparams, inp.periods, np.ascontiguousarray(y_start, dtype=np.float64),
+        inp, np.ascontiguousarray(y_start, dtype=np.float64),
         np.ascontiguousarray(order, dtype=np.int64), np.ascontiguousarray(source, dtype=np.int64),
-        int(n_transient), int(integration.sample_periods),
-        int(spp // integration.spectrum_samples_per_period), bool(with_lle),
-        float(integration.lle_perturbation), bool(integration.adaptive_transient),
-        int(integration.settle_periods), int(integration.min_transient_periods),
-        int(integration.max_period), float(thresholds.period_tolerance),
-        float(thresholds.blowup_bound),
-        buf.initial, buf.poincare, buf.series, buf.series_velocity, buf.stats, buf.lle_log,
-        buf.final, buf.perturbed, buf.used, buf.blow)
+        settings, buf.kernel_outputs())
 
 
 def _pooled_lle(pool: np.ndarray, count: np.ndarray, periods: np.ndarray, window: int,
