@@ -1,11 +1,13 @@
 """gearatlas catalogs: the regime atlas store (the only module that knows its zarr layout),
 opening and listing sweeps in xarray, decoding the CF regime flags, and the plots.
 
-Writing (used by ``pipeline``): :func:`create_sweep`, :func:`open_writer`, :func:`write_chunk`,
-:func:`completed_chunks`, :func:`sweep_lock`. Checking and repair: :func:`verify_sweep`,
-:func:`verify_store`, :func:`repair_sweep`. Reading: :func:`open_sweep`, :func:`open_atlas`,
-:func:`list_sweeps`, :func:`sweep_summary` and the regime helpers. Plots return the
-:class:`matplotlib.figure.Figure` and write PNG, SVG or PDF when given a path.
+Writing (used by ``pipeline``; a local store directory): :func:`create_sweep`, then
+``open_writer(store, name).write(chunk_index, result)`` per chunk (:func:`write_chunk` is the
+same for one chunk, kept for existing scripts), :func:`completed_chunks`, :func:`sweep_lock`.
+Checking and repair: :func:`verify_sweep`, :func:`verify_store`, :func:`repair_sweep`.
+Reading (a store directory, a URL or a ``zarr.storage`` store): :func:`open_sweep`,
+:func:`open_atlas`, :func:`list_sweeps`, :func:`sweep_summary` and the regime helpers. Plots
+return the :class:`matplotlib.figure.Figure` and write PNG, SVG or PDF when given a path.
 
 Importing the package is cheap: each name is imported from its module (xarray and zarr for
 the atlas, dask for writing, matplotlib for the plots) on first use.
@@ -37,13 +39,13 @@ _LAZY = {
     "plot_point": "._plots",
     "plot_regime_map": "._plots",
     "plot_separation_map": "._plots",
-    "SweepWriter": "._store",
-    "completed_chunks": "._store",
-    "create_sweep": "._store",
-    "open_writer": "._store",
-    "sweep_lock": "._store",
-    "write_chunk": "._store",
-    "bytes_per_point": "._store",
+    "SweepWriter": "._write",
+    "completed_chunks": "._write",
+    "create_sweep": "._create",
+    "open_writer": "._write",
+    "sweep_lock": "._locks",
+    "write_chunk": "._write",
+    "bytes_per_point": "._create",
     "plot_hysteresis": "._plots",
     "plot_jumps": "._plots",
     **dict.fromkeys(("coexistence", "continued_axis", "hysteresis_intervals", "jump_counts",

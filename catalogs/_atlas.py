@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
-import os
 import types
 import warnings
 from typing import Any
@@ -16,8 +14,8 @@ import workers
 from workers import InputError
 
 from . import _schema as S
+from ._layout import checked_sweep, done_grid, open_store, sweep_groups
 from ._lazy import LazyModule
-from ._store import check_schema, check_store, sweep_group_attrs, sweep_names
 
 xr = LazyModule("xarray")  # imported by the functions that build datasets
 
@@ -45,8 +43,9 @@ def open_sweep(store, name: str, *, chunks: Any = "auto") -> xr.Dataset:
 
     Parameters
     ----------
-    store : str or path
-        A gearatlas store directory.
+    store : str, path, URL or zarr.storage store
+        A gearatlas store: its directory, a URL read through fsspec (``file://``, ``s3://``,
+        ...) or a zarr store object (``zarr.storage.MemoryStore``, ``FsspecStore``, ...).
     name : str
         The sweep (group) name.
     chunks : optional
@@ -70,10 +69,8 @@ def open_sweep(store, name: str, *, chunks: Any = "auto") -> xr.Dataset:
     >>> ds = open_sweep("atlas.zarr", "demo")                       # doctest: +SKIP
     >>> ds.regime.sel(support_stiffness=1e9, method="nearest")      # doctest: +SKIP
     """
-    path = check_store(store)
-    attrs = sweep_group_attrs(path, name)
-    check_schema(path, name, attrs)
-    return _user_view(xr.open_zarr(path, group=name, consolidated=False, chunks=chunks))
+    ref, _ = checked_sweep(store, name)
+    return _user_view(xr.open_zarr(ref.store, group=name, consolidated=False, chunks=chunks))
 
 
 def _user_view(ds: xr.Dataset) -> xr.Dataset:
@@ -131,35 +128,34 @@ def open_atlas(store) -> xr.DataTree:
     """Open the whole store as an :class:`xarray.DataTree`, one child node per sweep.
 
     Sweeps written with another schema_version are left out with a warning naming them.
+    ``store`` is as for :func:`open_sweep`.
     """
-    path = check_store(store)
-    root = zarr.open_group(path, mode="r", use_consolidated=False)
+    ref = open_store(store)
+    root = zarr.open_group(ref.store, mode="r", use_consolidated=False)
     nodes: dict[str, Any] = {"/": xr.Dataset(attrs=dict(root.attrs))}
     skipped = []
-    for name in sweep_names(path):
-        if sweep_group_attrs(path, name).get("schema_version") != S.SCHEMA_VERSION:
+    for name, group in sweep_groups(ref).items():
+        if group.attrs.get("schema_version") != S.SCHEMA_VERSION:
             skipped.append(name)
             continue
-        nodes[f"/{name}"] = _user_view(xr.open_zarr(path, group=name, consolidated=False))
+        nodes[f"/{name}"] = _user_view(xr.open_zarr(ref.store, group=name, consolidated=False))
     if skipped:
-        warnings.warn(f"store {path!r}: sweeps {', '.join(skipped)} were written with another "
+        warnings.warn(f"store {ref.label!r}: sweeps {', '.join(skipped)} were written with another "
                       f"schema_version (this gearatlas reads {S.SCHEMA_VERSION}) and are left "
                       "out; rerun their specs with --overwrite", UserWarning, stacklevel=2)
     return xr.DataTree.from_dict(nodes)
 
 
-def _array_shape(path: str, name: str, var: str) -> tuple[int, ...] | None:
+def _array_shape(group: zarr.Group, var: str) -> tuple[int, ...] | None:
+    """The shape of array ``var`` of ``group`` from its metadata; None if it cannot be read."""
     try:
-        with open(os.path.join(path, name, var, "zarr.json"), encoding="utf-8") as fh:
-            return tuple(json.load(fh)["shape"])
-    except (OSError, ValueError, KeyError):
+        return tuple(group[var].shape)
+    except Exception:  # missing or damaged metadata: list_sweeps shows no shape
         return None
 
 
-def _completion(path: str, name: str) -> tuple[int, int]:
-    from ._verify import done_chunks
-
-    done = done_chunks(path, name)  # the marker files' listing: no read of every marker
+def _completion(group: zarr.Group) -> tuple[int, int]:
+    done = done_grid(group)  # the marker objects' listing: no read of every marker
     return int(done.sum()), int(done.size)
 
 
@@ -169,18 +165,18 @@ def list_sweeps(store) -> list[dict[str, Any]]:
     Keys: ``name``, ``model``, ``axes`` (tuple of names), ``shape`` (tuple), ``chunks_done``,
     ``chunks_total``, ``completion`` (0..1), ``created`` (UTC ISO string), ``schema_version``
     and ``note`` ('complete', 'N of M chunks missing', or why the sweep cannot be read).
-    ``pandas.DataFrame(list_sweeps(store))`` makes it a data frame.
+    ``pandas.DataFrame(list_sweeps(store))`` makes it a data frame. ``store`` is as for
+    :func:`open_sweep`.
     """
-    path = check_store(store)
     rows = []
-    for name in sweep_names(path):
-        attrs = sweep_group_attrs(path, name)
+    for name, group in sweep_groups(open_store(store)).items():
+        attrs = dict(group.attrs)
         row = {
             "name": name,
             "model": attrs.get("model"),
             "axes": S.axis_names(attrs),
             "shape": (lambda shape: shape[:2] if shape else shape)(
-                _array_shape(path, name, "regime")),  # the grid (not a direction dim)
+                _array_shape(group, "regime")),  # the grid (not a direction dim)
             "chunks_done": None,
             "chunks_total": None,
             "completion": None,
@@ -192,7 +188,7 @@ def list_sweeps(store) -> list[dict[str, Any]]:
                            f"gearatlas (reads {S.SCHEMA_VERSION})")
         else:
             try:
-                done, total = _completion(path, name)
+                done, total = _completion(group)
             except (KeyError, FileNotFoundError, ValueError):
                 row["note"] = "incomplete group (creation interrupted?); rerun its spec"
             except Exception as exc:  # damaged metadata: name it, never a traceback
@@ -415,19 +411,16 @@ class _Stored:
 
 
 def _open_group(store, name: str):
-    """The checked sweep group, its attributes as :func:`open_sweep` shows them, the store
-    path and the group's zarr handle (read with zarr alone: no xarray, dask or pandas work)."""
-    path = check_store(store)
-    attrs = sweep_group_attrs(path, name)
-    check_schema(path, name, attrs)
-    group = zarr.open_group(path, path=name, mode="r", use_consolidated=False)
-    return path, S.dataset_attrs(dict(attrs)), group
+    """The checked sweep: its attributes as :func:`open_sweep` shows them and the group's zarr
+    handle (read with zarr alone: no xarray, dask or pandas work)."""
+    _, group = checked_sweep(store, name)
+    return S.dataset_attrs(dict(group.attrs)), group
 
 
 def stored_counts(store, name: str, variable: str = "regime") -> dict[str, int]:
     """:func:`regime_counts` (or :func:`status_counts`, ``variable="status"``) of a sweep in a
     store, read with zarr alone (what ``gearatlas status`` prints)."""
-    _, attrs, group = _open_group(store, name)
+    attrs, group = _open_group(store, name)
     return _counts(_Stored(group, variable, attrs["model"]))
 
 
@@ -435,9 +428,10 @@ def sweep_summary(store, name: str) -> dict[str, Any]:
     """Everything ``gearatlas inspect`` prints about a sweep, as a dict.
 
     Read with zarr alone (no xarray dataset): the same values :func:`open_sweep` would show.
+    ``store`` is as for :func:`open_sweep`.
     """
-    path, attrs, group = _open_group(store, name)
-    done, total = _completion(path, name)
+    attrs, group = _open_group(store, name)
+    done, total = _completion(group)
     axes = []
     coordinate_damage = []
     for a in S.axis_names(attrs):
@@ -455,10 +449,10 @@ def sweep_summary(store, name: str) -> dict[str, Any]:
                      "max": float(np.max(values)), "spacing": shown.get("spacing"),
                      "units": shown.get("units")})
     model = attrs["model"]
-    from ._verify import counts_robust
+    from ._verify import group_counts_robust
 
-    regime_counts_, damaged = counts_robust(path, name, "regime")
-    status_counts_, status_damaged = counts_robust(path, name, "status")
+    regime_counts_, damaged = group_counts_robust(group, name, "regime")
+    status_counts_, status_damaged = group_counts_robust(group, name, "status")
     settings = sweep_settings(types.SimpleNamespace(attrs=attrs))
     return {
         "name": name,

@@ -128,11 +128,9 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from ._store import check_store
     from ._verify import REPAIR_HINT, verify_store
 
-    path = check_store(args.store)
-    reports = verify_store(path, args.sweep)
+    reports = verify_store(args.store, args.sweep)  # reading: any zarr store or URL
     if args.sweep is None and not reports:
         print(f"{args.store}: no sweeps")
         return 0

@@ -8,25 +8,34 @@ ranges each covers; :func:`repair_sweep` marks them pending again (so ``gearatla
 recomputes them), rewrites damaged coordinates and removes zarr's leftover ``*.partial``
 files of interrupted writes.
 
-Which chunks are done is read from the store's file listing of ``chunk_done`` (one file per
+Which chunks are done is read from the store's listing of ``chunk_done`` (one object per
 done chunk; a pending chunk has none), never by reading the whole array, so it costs the same
-for a grid of any size.
+for a grid of any size. Checking and counting read any zarr store (:mod:`catalogs._layout`);
+repairing writes, so it needs a local store directory.
 """
 
 from __future__ import annotations
 
 import asyncio
-import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
 import zarr
 from zarr.codecs import Crc32cCodec
-from zarr.core.sync import sync as zarr_sync
 
 from . import _schema as S
-from ._store import check_schema, check_store, sweep_group_attrs, sweep_names
+from ._layout import (
+    StoreRef,
+    check_schema,
+    done_grid,
+    local_path,
+    open_store,
+    run,
+    stored_chunks,
+    sweep_group,
+    sweep_names,
+)
 
 __all__ = ["Damage", "VerifyReport", "verify_sweep", "verify_store", "repair_sweep",
            "done_chunks", "read_robust", "counts_robust", "REPAIR_HINT"]
@@ -81,7 +90,7 @@ class VerifyReport:
     chunks_read: int = 0
     done: set = field(default_factory=set)
     damaged: list[Damage] = field(default_factory=list)
-    leftovers: list[str] = field(default_factory=list)
+    leftovers: list[str] = field(default_factory=list)  # store keys of *.partial files
     checksummed: bool = False
 
     @property
@@ -107,39 +116,6 @@ def _error_text(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {msg[:160]}" if msg else type(exc).__name__
 
 
-def _chunk_files(array_dir: str, ndim: int, chunk_key_encoding) -> tuple[set, list[str]]:
-    """Grid-chunk indices (first two coordinates) of the chunk files stored under ``array_dir``,
-    and the paths of zarr's leftover ``*.partial`` temporary files."""
-    found: set[tuple[int, int]] = set()
-    partial: list[str] = []
-    sep = getattr(chunk_key_encoding, "separator", "/")
-    if getattr(chunk_key_encoding, "name", "default") != "default" or sep != "/":
-        raise NotImplementedError("only zarr's default '/' chunk key encoding is listed")
-
-    def walk(d: str, prefix: tuple[int, ...]) -> None:
-        try:
-            entries = list(os.scandir(d))
-        except (FileNotFoundError, NotADirectoryError):
-            return
-        for e in entries:
-            if e.name.endswith(".partial"):
-                partial.append(e.path)
-                continue
-            try:
-                k = int(e.name)
-            except ValueError:
-                continue
-            key = (*prefix, k)
-            if len(key) == ndim:
-                if e.is_file():
-                    found.add(key[:2])
-            elif e.is_dir():
-                walk(e.path, key)
-
-    walk(os.path.join(array_dir, "c"), ())
-    return found, partial
-
-
 def _ranges(axes: list[tuple[str, np.ndarray]], shape, chunks, index) -> tuple:
     out = []
     for (axis, values), s in zip(axes, S.chunk_slices(shape, chunks, index), strict=True):
@@ -150,7 +126,7 @@ def _ranges(axes: list[tuple[str, np.ndarray]], shape, chunks, index) -> tuple:
 
 def _read_blocks(arr: zarr.Array, regions: Iterable) -> Iterator[tuple]:
     """``(key, values or None, error or None)`` for each ``(key, region)``, read concurrently in
-    batches through zarr's own event loop (a failing chunk does not stop the others)."""
+    batches, each one event-loop run (a failing chunk does not stop the others)."""
     async def one(key, region):
         try:
             return key, await arr.async_array.getitem(region), None
@@ -160,9 +136,9 @@ def _read_blocks(arr: zarr.Array, regions: Iterable) -> Iterator[tuple]:
     batch: list = []
 
     def flush():
-        async def run():
+        async def gather():
             return await asyncio.gather(*(one(k, r) for k, r in batch))
-        out = zarr_sync(run())
+        out = run(gather())
         batch.clear()
         return out
 
@@ -181,20 +157,11 @@ def _region(ndim: int, shape, chunks, index) -> tuple:
 def done_chunks(store, name: str) -> np.ndarray:
     """Boolean chunk-grid array: True where sweep ``name``'s ``chunk_done`` marker file exists.
 
-    One directory listing, never a read of every marker (a pending chunk has no file: the
-    marker array's fill is 0 and zarr stores no chunk equal to the fill). Damaged markers are
-    found by :func:`verify_sweep`.
+    One listing of the store, never a read of every marker (a pending chunk has no object:
+    the marker array's fill is 0 and zarr stores no chunk equal to the fill). Damaged markers
+    are found by :func:`verify_sweep`. ``store`` may be any zarr store or URL.
     """
-    path = check_store(store)
-    group = zarr.open_group(path, path=name, mode="r", use_consolidated=False)
-    arr = group[S.DONE_VARIABLE]
-    files, _ = _chunk_files(os.path.join(path, name, S.DONE_VARIABLE), arr.ndim,
-                            arr.metadata.chunk_key_encoding)
-    grid = np.zeros(arr.shape, dtype=bool)
-    for i, j in files:
-        if i < grid.shape[0] and j < grid.shape[1]:
-            grid[i, j] = True
-    return grid
+    return done_grid(sweep_group(open_store(store), name))
 
 
 def _checksummed(arr: zarr.Array) -> bool:
@@ -211,17 +178,21 @@ def verify_sweep(store, name: str) -> VerifyReport:
     metadata cannot be read. Chunks not marked done are read too (their damage is reported; they
     are recomputed anyway).
 
+    ``store`` may be any zarr store or URL (reading only).
+
     Raises
     ------
     InputError
         For a path that is not a gearatlas store, an unknown sweep or another schema_version.
     """
-    path = check_store(store)
-    attrs = sweep_group_attrs(path, name)
-    check_schema(path, name, attrs)
-    report = VerifyReport(store=path, sweep=name)
-    group_dir = os.path.join(path, name)
-    group = zarr.open_group(path, path=name, mode="r", use_consolidated=False)
+    return _verify_sweep(open_store(store), name)
+
+
+def _verify_sweep(ref: StoreRef, name: str) -> VerifyReport:
+    group = sweep_group(ref, name)
+    attrs = dict(group.attrs)
+    check_schema(ref, name, attrs)
+    report = VerifyReport(store=ref.label, sweep=name)
 
     def open_array(v: str):
         try:
@@ -264,8 +235,7 @@ def verify_sweep(store, name: str) -> VerifyReport:
         return _ranges(axes, shape, chunks, index)
 
     # done markers: the files that exist, each read back (a marker reads 1)
-    files, partial = _chunk_files(os.path.join(group_dir, S.DONE_VARIABLE), 2,
-                                  done_arr.metadata.chunk_key_encoding)
+    files, partial = stored_chunks(done_arr)
     report.leftovers += partial
     done: set[tuple[int, int]] = set()
     regions = ((ij, (slice(ij[0], ij[0] + 1), slice(ij[1], ij[1] + 1))) for ij in sorted(files))
@@ -283,8 +253,7 @@ def verify_sweep(store, name: str) -> VerifyReport:
         arr = regime if v == "regime" else open_array(v)
         if arr is None:
             continue
-        files, partial = _chunk_files(os.path.join(group_dir, v), arr.ndim,
-                                      arr.metadata.chunk_key_encoding)
+        files, partial = stored_chunks(arr)
         report.leftovers += partial
         strict = _checksummed(arr) or v in ("regime", "status")
         for ij in sorted(done - files):
@@ -309,9 +278,9 @@ def verify_sweep(store, name: str) -> VerifyReport:
 
 def verify_store(store, sweep: str | None = None) -> list[VerifyReport]:
     """:func:`verify_sweep` of every sweep of ``store`` (or only ``sweep``)."""
-    path = check_store(store)
-    names = [sweep] if sweep is not None else sweep_names(path)
-    return [verify_sweep(path, n) for n in names]
+    ref = open_store(store)
+    names = [sweep] if sweep is not None else sweep_names(ref)
+    return [_verify_sweep(ref, n) for n in names]
 
 
 def repair_sweep(store, name: str, report: VerifyReport,
@@ -322,8 +291,9 @@ def repair_sweep(store, name: str, report: VerifyReport,
     left, never as done), damaged coordinates are rewritten from ``axes`` (the spec's values;
     the extra dims' coordinates are 0..n-1), and leftover ``*.partial`` files are removed. The
     caller (``pipeline.run_sweep``, holding the sweep's lock) then recomputes the chunks.
+    ``store`` must be a local store directory (InputError otherwise).
     """
-    path = check_store(store)
+    path = local_path(open_store(store))
     group = zarr.open_group(path, path=name, mode="r+", use_consolidated=False)
     bad = report.chunks_to_recompute
     if bad:
@@ -338,29 +308,34 @@ def repair_sweep(store, name: str, report: VerifyReport,
             arr[...] = np.asarray(axes[d.variable], dtype=arr.dtype)
         elif d.variable in S.EXTRA_DIM_LONG_NAMES:
             arr[...] = np.arange(arr.shape[0], dtype=arr.dtype)
-    for leftover in report.leftovers:
-        try:
-            os.unlink(leftover)
-        except FileNotFoundError:
-            pass
+    if report.leftovers:
+        async def delete_all():
+            await asyncio.gather(*(group.store.delete(key) for key in report.leftovers))
+
+        run(delete_all())  # a key already gone is no error
     return bad
 
 
 def counts_robust(store, name: str, variable: str = "regime") -> tuple[dict, list[Damage]]:
     """:func:`catalogs.regime_counts` (or status counts) of a sweep read with
     :func:`read_robust`: damaged chunks count as not computed and are returned as damage.
-    Needs neither the coordinates nor xarray, so a damaged coordinate does not stop it."""
+    Needs neither the coordinates nor xarray, so a damaged coordinate does not stop it.
+    ``store`` may be any zarr store or URL."""
+    return group_counts_robust(sweep_group(open_store(store), name), name, variable)
+
+
+def group_counts_robust(group: zarr.Group, name: str,
+                        variable: str = "regime") -> tuple[dict, list[Damage]]:
+    """:func:`counts_robust` of the (checked) group of sweep ``name``."""
     from ._atlas import _counts, _Stored
 
-    path = check_store(store)
-    values, damaged = read_robust(path, name, variable)
-    group = zarr.open_group(path, path=name, mode="r", use_consolidated=False)
+    values, damaged = _read_group_robust(group, name, variable)
     da = _Stored(group, variable, dict(group.attrs).get("model"), values)
     # chunks marked done that hold not-computed points (their data never landed)
     chunks = tuple(int(c) for c in group.attrs["chunk_shape"])
     unreadable = {d.chunk for d in damaged}
     missing = values == S.NOT_COMPUTED
-    for i, j in np.argwhere(done_chunks(path, name)):
+    for i, j in np.argwhere(done_grid(group)):
         region = S.chunk_slices(values.shape[:2], chunks, (int(i), int(j)))
         n = int(missing[region].sum())
         if n and (int(i), int(j)) not in unreadable:
@@ -372,17 +347,20 @@ def counts_robust(store, name: str, variable: str = "regime") -> tuple[dict, lis
 
 def read_robust(store, name: str, variable: str) -> tuple[np.ndarray, list[Damage]]:
     """The whole of ``variable`` of sweep ``name``, with any chunk that cannot be decoded read
-    as the fill (and listed as damage) instead of raising. For ``status`` and ``inspect``."""
-    path = check_store(store)
-    attrs = sweep_group_attrs(path, name)
-    group = zarr.open_group(path, path=name, mode="r", use_consolidated=False)
+    as the fill (and listed as damage) instead of raising. For ``status`` and ``inspect``;
+    ``store`` may be any zarr store or URL."""
+    return _read_group_robust(sweep_group(open_store(store), name), name, variable)
+
+
+def _read_group_robust(group: zarr.Group, name: str,
+                       variable: str) -> tuple[np.ndarray, list[Damage]]:
+    attrs = dict(group.attrs)
     arr = group[variable]
     chunks = tuple(int(c) for c in attrs["chunk_shape"])
     shape = tuple(arr.shape[:2])
     grid = S.chunk_grid(shape, chunks)
     try:
-        files, _ = _chunk_files(os.path.join(path, name, variable), arr.ndim,
-                                arr.metadata.chunk_key_encoding)
+        files, _ = stored_chunks(arr)
     except NotImplementedError:
         files = None
     # a few chunks stored (a big sweep just started): read those only, not every chunk key

@@ -182,7 +182,7 @@ def test_old_store_without_checksum_is_read_resumed_and_repaired(cluster, refere
 
     store, spec, path = make(tmp_path, chunks=(2, 8))
     # a store as gearatlas wrote it before the checksum: zstd only, empty chunks not stored
-    monkeypatch.setattr(catalogs._store, "_compressors", lambda: (ZstdCodec(level=0),))
+    monkeypatch.setattr(catalogs._create, "_compressors", lambda: (ZstdCodec(level=0),))
 
     class Stop(Exception):
         pass

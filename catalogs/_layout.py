@@ -1,0 +1,298 @@
+"""Reading a store's layout through zarr's public API: which store, its sweeps, a sweep's
+group, and which chunk objects an array has stored.
+
+A store is given as a local directory path, a URL (``file://``, ``s3://``, ... read through
+fsspec) or a :mod:`zarr.storage` store object (``LocalStore``, ``MemoryStore``,
+``FsspecStore``, ...). Reading works from any of them; writing (locks, creation, chunks) needs
+a local directory, see :func:`local_path`. The layout itself is :mod:`catalogs._schema`'s.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import importlib.metadata
+import os
+from collections.abc import Coroutine
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import numpy as np
+import zarr
+from zarr.abc.store import Store
+from zarr.storage import LocalStore
+
+from workers import InputError
+
+from . import _schema as S
+
+__all__ = ["StoreRef", "store_ref", "open_store", "check_store", "local_path", "sweep_groups",
+           "sweep_names", "sweep_group", "sweep_group_attrs", "check_schema", "checked_sweep",
+           "stored_chunks", "done_grid", "run"]
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class StoreRef:
+    """A store as gearatlas reads it.
+
+    Attributes
+    ----------
+    store : zarr.abc.store.Store
+        zarr's store object (read-only when made from a path or URL).
+    label : str
+        How messages name the store: the normalised path, the URL, or the store's repr.
+    local : str or None
+        The store's local directory, where locks and writing work; None for other stores.
+    """
+
+    store: Store
+    label: str
+    local: str | None
+
+
+def run(coro: Coroutine[Any, Any, T]) -> T:
+    """Run ``coro`` (zarr's async store or array calls) to completion from synchronous code.
+
+    zarr has no public synchronous runner for its async API, so this is :func:`asyncio.run`,
+    in a helper thread when the calling thread already runs an event loop (a notebook)."""
+    try:
+        asyncio.get_running_loop()
+    except RuntimeError:
+        return asyncio.run(coro)
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        return pool.submit(asyncio.run, coro).result()
+
+
+def store_ref(store) -> StoreRef:
+    """The :class:`StoreRef` of ``store`` (a path, URL, zarr store or StoreRef), unchecked."""
+    if isinstance(store, StoreRef):
+        return store
+    if isinstance(store, LocalStore):
+        path = os.path.normpath(os.fspath(store.root))
+        return StoreRef(store, path, path)
+    if isinstance(store, Store):
+        return StoreRef(store, repr(store), None)
+    if not isinstance(store, (str, os.PathLike)):
+        raise InputError(f"store={store!r} is not a path; give the directory of a zarr store "
+                         "(or a URL, or a zarr.storage store object to read one)")
+    text = os.fsdecode(store)
+    if not text:
+        raise InputError("store='' is empty; give the directory of a zarr store")
+    if "://" in text:
+        try:
+            from zarr.storage import FsspecStore
+
+            return StoreRef(FsspecStore.from_url(text, read_only=True), text, None)
+        except ImportError:
+            raise InputError(f"store {text!r} is a URL, which needs the fsspec package; install "
+                             "it or give a local directory") from None
+        except Exception as exc:
+            raise InputError(f"store {text!r} cannot be opened through fsspec "
+                             f"({type(exc).__name__}: {exc}); check the URL") from None
+    path = os.path.normpath(text)
+    return StoreRef(LocalStore(path, read_only=True), path, path)
+
+
+def local_path(store) -> str:
+    """The normalised local directory of ``store``, for writing; InputError for other stores.
+
+    Locks are files next to the store (:mod:`catalogs._locks`), so only a local directory can
+    be written safely."""
+    ref = store_ref(store)
+    if ref.local is None:
+        hint = ""
+        if ref.label.startswith("file://"):
+            hint = f" (here: {ref.label[len('file://'):]!r})"
+        raise InputError(f"store {ref.label!r} is not a local directory; writing a sweep (its "
+                         "lock file, creation, chunks, repair) needs the store's local path"
+                         f"{hint}; reading (open_sweep, list_sweeps, inspect) works from any "
+                         "zarr store or URL")
+    return ref.local
+
+
+def _group(ref: StoreRef, path: str = "") -> zarr.Group | None:
+    """The zarr (v3) group at ``path`` of the store, or None when there is none (missing,
+    an array, unreadable metadata)."""
+    try:
+        return zarr.open_group(ref.store, path=path, mode="r", use_consolidated=False,
+                               zarr_format=3)
+    except Exception:
+        return None
+
+
+def open_store(store) -> StoreRef:
+    """The checked :class:`StoreRef` of an existing gearatlas store; InputError otherwise."""
+    ref = store_ref(store)
+    path = ref.label
+    if ref.local is not None:
+        if not os.path.exists(path):
+            raise InputError(f"store {path!r} does not exist; give the directory of a gearatlas "
+                             "store (the 'store' of a sweep spec, written by `gearatlas submit`)")
+        if not os.path.isdir(path):
+            raise InputError(f"store {path!r} is a file, not a zarr store directory; give the "
+                             "directory that `gearatlas submit` wrote")
+    root = _group(ref)
+    if root is None:
+        raise InputError(f"store {path!r} is not a zarr (v3) store (no group zarr.json at its "
+                         "root); give the directory that `gearatlas submit` wrote")
+    if S.STORE_MARKER not in root.attrs:
+        raise InputError(f"store {path!r} is a zarr store but not a gearatlas store (no "
+                         f"{S.STORE_MARKER!r} attribute); write sweeps into a new store path")
+    return ref
+
+
+def check_store(store) -> str:
+    """The normalised local path of an existing gearatlas store (for writing); InputError
+    otherwise. Readers use :func:`open_store`, which takes any zarr store."""
+    return local_path(open_store(store))
+
+
+async def _list_dir(store: Store, prefix: str) -> list[str]:
+    return [key async for key in store.list_dir(prefix)]
+
+
+def sweep_groups(store) -> dict[str, zarr.Group]:
+    """The sweep groups of a (checked) store, by name (sorted): its child groups that carry a
+    ``spec_fingerprint``. One listing of the root and one metadata read per child."""
+    ref = store_ref(store)
+    out = {}
+    for entry in sorted(run(_list_dir(ref.store, ""))):
+        group = _group(ref, entry)
+        if group is not None and "spec_fingerprint" in group.attrs:
+            out[entry] = group
+    return out
+
+
+def sweep_names(store) -> list[str]:
+    """Names of the sweep groups of a (checked) store (sorted)."""
+    return list(sweep_groups(store))
+
+
+def sweep_group(store, name: str) -> zarr.Group:
+    """The (read-only) group of sweep ``name`` of a checked store; InputError naming the
+    sweeps when there is none."""
+    ref = store_ref(store)
+    S.check_name(name)
+    group = _group(ref, name)
+    if group is None or "spec_fingerprint" not in group.attrs:
+        names = sweep_names(ref)
+        have = (f"its sweeps are: {', '.join(names)}" if names
+                else "it holds no sweeps yet (run `gearatlas submit SPEC.toml`)")
+        raise InputError(f"sweep {name!r} is not in store {ref.label!r}; {have}")
+    return group
+
+
+def sweep_group_attrs(store, name: str) -> dict:
+    """Attributes of sweep ``name`` (a checked store); InputError naming the sweeps."""
+    return dict(sweep_group(store, name).attrs)
+
+
+def check_schema(store, name: str, attrs: dict) -> None:
+    """InputError unless sweep ``name`` (its group attributes ``attrs``) has this gearatlas's
+    schema_version."""
+    version = attrs.get("schema_version")
+    if version != S.SCHEMA_VERSION:
+        raise InputError(
+            f"sweep {name!r} in store {store_ref(store).label!r} has schema_version={version!r} "
+            f"but this gearatlas ({package_version()}) reads schema_version={S.SCHEMA_VERSION}; "
+            f"rerun its spec with `gearatlas submit SPEC --overwrite` or open it with gearatlas "
+            f"{attrs.get('gearatlas_version', '(the version that wrote it)')}")
+
+
+def checked_sweep(store, name: str) -> tuple[StoreRef, zarr.Group]:
+    """The checked store and the group of its sweep ``name`` of this schema_version: the one
+    check of a reading entry point."""
+    ref = open_store(store)
+    group = sweep_group(ref, name)
+    check_schema(ref, name, dict(group.attrs))
+    return ref, group
+
+
+def package_version() -> str:
+    try:
+        return importlib.metadata.version("gearatlas")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
+# --------------------------------------------------------------------------- chunk listing
+async def _list_prefix(store: Store, prefix: str) -> list[str]:
+    return [key async for key in store.list_prefix(prefix)]
+
+
+def _local_keys(root: str, prefix: str) -> list[str]:
+    """The keys of the files under ``prefix`` of a local store, as ``list_prefix`` gives them.
+
+    zarr's ``LocalStore.list_prefix`` stats every path through :mod:`pathlib` (measured 4-10x
+    slower than this :func:`os.scandir` walk for a 150 x 150 chunk grid), and listing the done
+    markers is on the path of every ``list``, ``status`` and resume."""
+    out: list[str] = []
+
+    def walk(d: str, key: str) -> None:
+        try:
+            entries = list(os.scandir(d))
+        except (FileNotFoundError, NotADirectoryError):
+            return
+        for e in entries:
+            if e.is_dir():
+                walk(e.path, f"{key}{e.name}/")
+            else:
+                out.append(key + e.name)
+
+    walk(os.path.join(root, *prefix.strip("/").split("/")), prefix)
+    return out
+
+
+def _chunk_keys(array: zarr.Array) -> list[str]:
+    """The store keys of the chunk objects (and leftovers) stored under ``array``'s ``c/``."""
+    prefix = f"{array.path}/c/" if array.path else "c/"
+    store = array.store
+    if isinstance(store, LocalStore):
+        return _local_keys(os.fspath(store.root), prefix)
+    return run(_list_prefix(store, prefix))
+
+
+def stored_chunks(array: zarr.Array) -> tuple[set[tuple[int, int]], list[str]]:
+    """Grid-chunk indices (the first two chunk coordinates) of the chunk objects stored for
+    ``array``, and the store keys of zarr's leftover ``*.partial`` files of interrupted writes.
+
+    One listing of the array's chunk prefix: no chunk is read, so it costs the same whatever
+    the grid size. Only zarr's default ``/`` chunk key encoding is listed (every gearatlas
+    store has it); NotImplementedError for another one."""
+    encoding = array.metadata.chunk_key_encoding
+    if (getattr(encoding, "name", "default") != "default"
+            or getattr(encoding, "separator", "/") != "/"):
+        raise NotImplementedError("only zarr's default '/' chunk key encoding is listed")
+    prefix = f"{array.path}/c/" if array.path else "c/"
+    ndim = array.ndim
+    found: set[tuple[int, int]] = set()
+    partial: list[str] = []
+    for key in _chunk_keys(array):
+        rest = key[len(prefix):]
+        if rest.rsplit("/", 1)[-1].endswith(".partial"):
+            partial.append(key)
+            continue
+        parts = rest.split("/")
+        if len(parts) != ndim:
+            continue
+        try:
+            index = tuple(int(p) for p in parts)
+        except ValueError:
+            continue
+        found.add(index[:2])
+    return found, partial
+
+
+def done_grid(group: zarr.Group) -> np.ndarray:
+    """Boolean chunk-grid array: True where the sweep ``group``'s ``chunk_done`` marker object
+    exists (one listing, never a read of every marker: a pending chunk has no object, its
+    marker being the fill 0). KeyError when the group has no ``chunk_done``."""
+    done = group[S.DONE_VARIABLE]
+    files, _ = stored_chunks(done)
+    grid = np.zeros(done.shape, dtype=bool)
+    for i, j in files:
+        if i < grid.shape[0] and j < grid.shape[1]:
+            grid[i, j] = True
+    return grid
