@@ -222,66 +222,67 @@ async def _list_prefix(store: Store, prefix: str) -> list[str]:
     return [key async for key in store.list_prefix(prefix)]
 
 
-def _local_keys(root: str, prefix: str) -> list[str]:
-    """The keys of the files under ``prefix`` of a local store, as ``list_prefix`` gives them.
+def _local_chunks(root: str, prefix: str, ndim: int) -> tuple[set, list[str]]:
+    """:func:`stored_chunks` of the array whose chunk keys start with ``prefix`` in the local
+    store at ``root``, from an :func:`os.scandir` walk: the same keys zarr's
+    ``LocalStore.list_prefix`` gives, but that stats every path through :mod:`pathlib` and is
+    measured 4-10x slower for a 150 x 150 chunk grid, and listing the done markers is on the
+    path of every ``list``, ``status`` and resume."""
+    found: set[tuple[int, int]] = set()
+    partial: list[str] = []
 
-    zarr's ``LocalStore.list_prefix`` stats every path through :mod:`pathlib` (measured 4-10x
-    slower than this :func:`os.scandir` walk for a 150 x 150 chunk grid), and listing the done
-    markers is on the path of every ``list``, ``status`` and resume."""
-    out: list[str] = []
-
-    def walk(d: str, key: str) -> None:
+    def walk(d: str, key: str, index: tuple[int, ...]) -> None:
         try:
             entries = list(os.scandir(d))
         except (FileNotFoundError, NotADirectoryError):
             return
         for e in entries:
-            if e.is_dir():
-                walk(e.path, f"{key}{e.name}/")
-            else:
-                out.append(key + e.name)
+            if e.name.endswith(".partial"):
+                partial.append(key + e.name)
+                continue
+            try:
+                k = int(e.name)
+            except ValueError:
+                continue
+            at = (*index, k)
+            if len(at) == ndim:
+                if e.is_file():
+                    found.add(at[:2])
+            elif e.is_dir():
+                walk(e.path, f"{key}{e.name}/", at)
 
-    walk(os.path.join(root, *prefix.strip("/").split("/")), prefix)
-    return out
-
-
-def _chunk_keys(array: zarr.Array) -> list[str]:
-    """The store keys of the chunk objects (and leftovers) stored under ``array``'s ``c/``."""
-    prefix = f"{array.path}/c/" if array.path else "c/"
-    store = array.store
-    if isinstance(store, LocalStore):
-        return _local_keys(os.fspath(store.root), prefix)
-    return run(_list_prefix(store, prefix))
+    walk(os.path.join(root, *prefix.strip("/").split("/")), prefix, ())
+    return found, partial
 
 
 def stored_chunks(array: zarr.Array) -> tuple[set[tuple[int, int]], list[str]]:
     """Grid-chunk indices (the first two chunk coordinates) of the chunk objects stored for
     ``array``, and the store keys of zarr's leftover ``*.partial`` files of interrupted writes.
 
-    One listing of the array's chunk prefix: no chunk is read, so it costs the same whatever
-    the grid size. Only zarr's default ``/`` chunk key encoding is listed (every gearatlas
-    store has it); NotImplementedError for another one."""
+    One listing of the array's chunk prefix (``Store.list_prefix``): no chunk is read, so it
+    costs the same whatever the grid size. Only zarr's default ``/`` chunk key encoding is
+    listed (every gearatlas store has it); NotImplementedError for another one."""
     encoding = array.metadata.chunk_key_encoding
     if (getattr(encoding, "name", "default") != "default"
             or getattr(encoding, "separator", "/") != "/"):
         raise NotImplementedError("only zarr's default '/' chunk key encoding is listed")
     prefix = f"{array.path}/c/" if array.path else "c/"
     ndim = array.ndim
+    if isinstance(array.store, LocalStore):
+        return _local_chunks(os.fspath(array.store.root), prefix, ndim)
     found: set[tuple[int, int]] = set()
     partial: list[str] = []
-    for key in _chunk_keys(array):
-        rest = key[len(prefix):]
-        if rest.rsplit("/", 1)[-1].endswith(".partial"):
+    for key in run(_list_prefix(array.store, prefix)):
+        parts = key[len(prefix):].split("/")
+        if parts[-1].endswith(".partial"):
             partial.append(key)
             continue
-        parts = rest.split("/")
         if len(parts) != ndim:
             continue
         try:
-            index = tuple(int(p) for p in parts)
+            found.add((int(parts[0]), int(parts[1])) if ndim >= 2 else (int(parts[0]),))
         except ValueError:
             continue
-        found.add(index[:2])
     return found, partial
 
 

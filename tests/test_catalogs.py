@@ -257,6 +257,96 @@ def test_summary_counts_missing_chunks(sweep):
     assert [a["name"] for a in s["axes"]] == ["load", "mesh_frequency"]
 
 
+# --------------------------------------------------------------------------- other zarr stores
+def _memory_copy(path):
+    """A zarr MemoryStore holding every object of the local store at ``path`` (copied through
+    zarr's own store API, not by gearatlas)."""
+    import asyncio
+
+    from zarr.buffer import default_buffer_prototype
+    from zarr.storage import LocalStore, MemoryStore
+
+    async def copy(src, dst):
+        async for key in src.list():
+            await dst.set(key, await src.get(key, default_buffer_prototype()))
+
+    mem = MemoryStore()
+    asyncio.run(copy(LocalStore(path, read_only=True), mem))
+    return mem
+
+
+def _same_reads(local, other):
+    """Every reading entry point gives the same from ``other`` as from the local directory."""
+    assert catalogs.open_sweep(other, "rt").load().identical(
+        catalogs.open_sweep(local, "rt").load())
+    assert catalogs.open_atlas(other).identical(catalogs.open_atlas(local))
+    assert catalogs.list_sweeps(other) == catalogs.list_sweeps(local)
+    assert catalogs.sweep_summary(other, "rt") == catalogs.sweep_summary(local, "rt")
+    assert catalogs.completed_chunks(other, "rt") == catalogs.completed_chunks(local, "rt")
+    np.testing.assert_array_equal(catalogs.done_chunks(other, "rt"),
+                                  catalogs.done_chunks(local, "rt"))
+    mine, theirs = catalogs.verify_sweep(other, "rt"), catalogs.verify_sweep(local, "rt")
+    assert mine.ok and theirs.ok
+    assert (mine.chunks_read, mine.done, mine.checksummed) == (theirs.chunks_read, theirs.done,
+                                                               theirs.checksummed)
+    for variable in ("regime", "lle"):
+        values, damaged = catalogs.read_robust(other, "rt", variable)
+        want, _ = catalogs.read_robust(local, "rt", variable)
+        np.testing.assert_array_equal(values, want)
+        assert damaged == []
+
+
+def test_a_memory_store_reads_like_the_local_directory(sweep):
+    store, _ = sweep
+    mem = _memory_copy(store)
+    _same_reads(store, mem)
+    with pytest.raises(InputError, match=r"is not a local directory; writing a sweep .* "
+                                         r"reading \(open_sweep, list_sweeps, inspect\) works"):
+        catalogs.open_writer(mem, "rt")
+    with pytest.raises(InputError, match="is not a local directory"):
+        with catalogs.sweep_lock(mem, "rt"):
+            pass
+    with pytest.raises(InputError, match="is not a local directory"):
+        _create(mem, "other")
+    with pytest.raises(InputError, match=r"sweep 'nope' is not in store .*its sweeps are: rt"):
+        catalogs.open_sweep(mem, "nope")
+    from zarr.storage import MemoryStore
+
+    with pytest.raises(InputError, match="is not a zarr"):
+        catalogs.list_sweeps(MemoryStore())
+
+
+def test_a_local_store_object_and_a_file_url_read_like_the_path(sweep):
+    from zarr.storage import LocalStore
+
+    store, _ = sweep
+    _same_reads(store, LocalStore(store, read_only=True))
+    pytest.importorskip("fsspec")
+    url = "file://" + os.path.abspath(store)
+    _same_reads(store, url)
+    with pytest.raises(InputError, match=rf"not a local directory; .*\(here: '{store}'\)"):
+        catalogs.write_chunk(url, "rt", (0, 1), None)
+
+
+def test_the_local_chunk_listing_equals_zarrs(sweep, tmp_path):
+    """The fast os.scandir listing of a LocalStore finds what zarr's own list_prefix does."""
+    from zarr.storage import LocalStore
+
+    from catalogs import _layout
+
+    store, _ = sweep
+    copy = str(tmp_path / "l.zarr")
+    shutil.copytree(store, copy)
+    open(os.path.join(copy, "rt", "lle", "c", "0", "0.0123abcd.partial"), "w").close()
+    local = zarr.open_group(LocalStore(copy, read_only=True), path="rt", mode="r",
+                            use_consolidated=False)
+    other = zarr.open_group(_memory_copy(copy), path="rt", mode="r", use_consolidated=False)
+    for name in local.array_keys():
+        assert _layout.stored_chunks(local[name]) == _layout.stored_chunks(other[name]), name
+    files, partial = _layout.stored_chunks(local["lle"])
+    assert files == set(WRITTEN) and partial == ["rt/lle/c/0/0.0123abcd.partial"]
+
+
 # --------------------------------------------------------------------------- resume semantics
 def test_create_same_fingerprint_is_a_no_op(sweep):
     store, _ = sweep
