@@ -21,7 +21,7 @@ import workers
 from workers import InputError
 
 from . import _schema as S
-from ._layout import _group, local_path, package_version, run, store_ref
+from ._layout import _group, _list_dir, local_path, package_version, run, store_ref
 from ._lazy import LazyModule
 from ._locks import store_lock
 
@@ -172,8 +172,9 @@ def _ensure_root(path: str) -> None:
     if os.path.exists(path):
         if not os.path.isdir(path):
             raise InputError(f"store {path!r} is a file; give a directory path for the store")
-        root = _group(store_ref(path))
-        if root is None and os.listdir(path):
+        ref = store_ref(path)
+        root = _group(ref)
+        if root is None and run(_list_dir(ref.store, "")):
             raise InputError(f"store {path!r} is a non-empty directory that is not a zarr "
                              "store; give a new path for the store")
         if root is not None:
@@ -267,9 +268,10 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
     _ensure_root(path)
     with store_lock(path):
         group_dir = os.path.join(path, name)
-        group = _group(store_ref(path), name)
+        store = LocalStore(path)
+        group = _group(store_ref(store), name)
         existing = None if group is None else dict(group.attrs)
-        if existing is None and os.path.isdir(group_dir) and os.listdir(group_dir):
+        if existing is None and run(_list_dir(store, name)):
             # arrays without a readable group zarr.json: which spec made them is unknown
             if not overwrite:
                 raise InputError(
@@ -277,9 +279,7 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
                     f"({os.path.join(group_dir, 'zarr.json')}) is missing or unreadable, so the "
                     "spec that made them is unknown; it is left untouched: restore that file, "
                     "or use --overwrite to recompute the sweep")
-            import shutil
-
-            shutil.rmtree(group_dir)
+            run(store.delete_dir(name))
         if existing is not None:
             same = (existing.get("spec_fingerprint") == fingerprint
                     and existing.get("schema_version") == S.SCHEMA_VERSION)
