@@ -44,8 +44,8 @@ def open_sweep(store, name: str, *, chunks: Any = "auto") -> xr.Dataset:
     Parameters
     ----------
     store : str, path, URL or zarr.storage store
-        A gearatlas store: its directory, a URL read through fsspec (``file://``, ``s3://``,
-        ...) or a zarr store object (``zarr.storage.MemoryStore``, ``FsspecStore``, ...).
+        A gearatlas store: its directory, a URL read through fsspec (e.g. ``file://...``)
+        or a zarr store object (``zarr.storage.MemoryStore``, ``FsspecStore``, ...).
     name : str
         The sweep (group) name.
     chunks : optional

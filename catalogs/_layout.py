@@ -56,7 +56,10 @@ def run(coro: Coroutine[Any, Any, T]) -> T:
     """Run ``coro`` (zarr's async store or array calls) to completion from synchronous code.
 
     zarr has no public synchronous runner for its async API, so this is :func:`asyncio.run`,
-    in a helper thread when the calling thread already runs an event loop (a notebook)."""
+    in a helper thread when the calling thread already runs an event loop (a notebook). Used
+    for what zarr's synchronous API has no call for: listing a store's keys, and many chunk
+    reads or writes at once. (A store whose client is tied to one event loop would need it
+    to be zarr's; the local, memory and ``file://`` stores are not.)"""
     try:
         asyncio.get_running_loop()
     except RuntimeError:
