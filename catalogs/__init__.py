@@ -34,7 +34,7 @@ _LAZY = {
     "plot_bifurcation": "._plots",
     "plot_lle_map": "._plots",
     "plot_period_map": "._plots",
-    "plot_point": "._plots",
+    "plot_point": "workers._point_plots",  # beside workers.PointResult, which it draws
     "plot_regime_map": "._plots",
     "plot_separation_map": "._plots",
     "SweepWriter": "._store",

@@ -33,9 +33,10 @@ from .settings import (
 #: public name -> the module that defines it, imported on first use (numpy, and numba for the
 #: kernel, only when a result or the analysis is asked for: the command line starts at once)
 _LAZY = {
-    **dict.fromkeys(("ChunkResult", "ChunkVariables", "DIRECTIONS", "PointResult",
-                     "run_chunk", "run_continuation", "run_point", "state_names", "state_size"),
-                    "._run"),
+    **dict.fromkeys(("DIRECTIONS", "run_chunk", "run_continuation", "run_point", "state_names",
+                     "state_size"), "._run"),
+    **dict.fromkeys(("ChunkResult", "ChunkVariables", "PointResult"), "._results"),
+    "plot_point": "._point_plots",  # matplotlib only when a figure is drawn
     **dict.fromkeys(("REGIME_CODES", "REGIME_NOT_COMPUTED", "REGIMES", "STATUS",
                      "STATUS_CODES", "STATUS_NOT_COMPUTED"), ".codes"),
     **dict.fromkeys(("N_LINES", "classify", "dominant_lines", "find_period",
@@ -85,6 +86,7 @@ __all__ = [
     "PointResult",
     "run_chunk",
     "run_point",
+    "plot_point",
     "state_size",
     "state_names",
     "warmup",
