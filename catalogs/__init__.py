@@ -45,6 +45,7 @@ _LAZY = {
     "write_chunk": "._store",
     "bytes_per_point": "._store",
     "plot_hysteresis": "._plots",
+    "select_direction": "._plots",
     "plot_jumps": "._plots",
     **dict.fromkeys(("coexistence", "continued_axis", "hysteresis_intervals", "jump_counts",
                      "jumps"), "._hysteresis"),
@@ -103,4 +104,5 @@ __all__ = [
     "plot_separation_map",
     "plot_bifurcation",
     "plot_point",
+    "select_direction",
 ]

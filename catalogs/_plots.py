@@ -37,6 +37,7 @@ __all__ = [
     "plot_period_map",
     "plot_separation_map",
     "plot_bifurcation",
+    "select_direction",
 ]
 
 REGIME_COLORS = {
@@ -441,8 +442,9 @@ def plot_bifurcation(ds: xr.Dataset, at=None, path=None, *, axis: str | None = N
 
 
 # --------------------------------------------------------------------------- hysteresis
-def _one_direction(ds: xr.Dataset, direction: str = "up") -> xr.Dataset:
-    """The sweep seen along one direction (the maps draw one direction of a two-way sweep)."""
+def select_direction(ds: xr.Dataset, direction: str = "up") -> xr.Dataset:
+    """The sweep seen along one direction (the maps draw one direction of a two-way sweep; a
+    sweep without a ``direction`` dimension is returned as it is)."""
     if S.DIRECTION_DIM in ds.dims:
         if direction not in ds[S.DIRECTION_DIM].values:
             raise InputError(f"direction={direction!r} is not a direction of this sweep; use "
@@ -468,7 +470,7 @@ def plot_hysteresis(ds: xr.Dataset, path=None) -> Figure:
     if along not in (x, y):
         raise InputError(f"continued axis {along!r} is not an axis of the sweep")
     grid = np.asarray(flag.transpose(y, x).values, dtype=float)
-    regime = _grid(_one_direction(ds), "regime", x, y)
+    regime = _grid(select_direction(ds), "regime", x, y)
     grid[regime < 0] = np.nan
     fig = Figure(figsize=(8.0, 4.8), layout="constrained")
     ax = fig.add_subplot()

@@ -36,7 +36,9 @@ from typing import Any
 import numpy as np
 
 from workers import InputError, Thresholds
-from workers.settings import HYSTERESIS_ONLY, _parse_setting
+from workers.settings import HYSTERESIS_ONLY
+
+from ._settings_text import parse_setting
 
 __all__ = ["reclassify", "REAPPLIED", "REFUSED"]
 
@@ -73,7 +75,7 @@ def _new_thresholds(old: Thresholds, changes: dict[str, Any]) -> Thresholds:
         if key not in names:
             raise InputError(f"--set {key}={value}: {key!r} is not a classifier threshold; "
                              f"reclassify takes {', '.join(REAPPLIED)}")
-        parsed[key] = _parse_setting(Thresholds, key, value)
+        parsed[key] = parse_setting(Thresholds, key, value)
     return dataclasses.replace(old, **parsed)
 
 

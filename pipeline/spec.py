@@ -51,8 +51,9 @@ from workers import (
     canonical_settings,
     parameter_names,
     resolve_parameters,
-    split_settings,
 )
+
+from ._settings_text import settings_from_text
 
 __all__ = ["Axis", "SweepSpec", "load_spec", "parse_spec", "DEFAULT_CHUNK", "INITIAL_POLICIES",
            "SWEEP_KEYS", "AXIS_KEYS", "MAX_AXIS_POINTS", "MAX_GRID_POINTS", "MAX_CHUNKS",
@@ -291,7 +292,7 @@ def _sweep_settings(integration: Any, thresholds: Any) -> tuple[Integration, Thr
             raise InputError(f"[sweep.integration]: unknown setting {name!r}; model parameters "
                              "go in [sweep.params], settings are the fields of "
                              "workers.Integration and workers.Thresholds")
-    _, integ, thr = split_settings(values)
+    _, integ, thr = settings_from_text(values)
     return integ, thr
 
 

@@ -4,7 +4,8 @@ and the error paths of the typed layer."""
 import numpy as np
 import pytest
 
-from workers import REGIMES, InputError, Integration, Thresholds, run_chunk, split_settings
+from pipeline._settings_text import settings_from_text as split_settings
+from workers import REGIMES, InputError, Integration, Thresholds, run_chunk
 
 FAST = Integration(steps_per_period=64, transient_periods=200, sample_periods=64, max_period=8)
 

@@ -232,38 +232,19 @@ SETTING_NAMES = {
 }
 
 
-def _parse_setting(cls, name: str, value: Any) -> Any:
-    ftype = {f.name: f.type for f in fields(cls)}[name]
-    if not isinstance(value, str):
-        return value
-    text = value.strip()
-    try:
-        if ftype == "bool":
-            low = text.lower()
-            if low in ("1", "true", "yes", "on"):
-                return True
-            if low in ("0", "false", "no", "off"):
-                return False
-            raise ValueError
-        if ftype.startswith("int"):
-            return int(text)
-        return float(text)
-    except ValueError:
-        raise InputError(f"{name}={value!r} is not a valid {ftype}") from None
-
-
 def split_settings(values: dict[str, Any]) -> tuple[dict[str, Any], Integration, Thresholds]:
     """Split ``name -> value`` into (model parameters, Integration, Thresholds).
 
-    Names that are integration or threshold settings build those dataclasses (strings parsed);
-    all other names are returned as model parameter overrides, unvalidated.
+    Names that are integration or threshold settings build those dataclasses (which check the
+    values: text is parsed by the command line and the spec, in ``pipeline``, not here); all
+    other names are returned as model parameter overrides, unvalidated.
     """
     params, integ, thr = {}, {}, {}
     for name, value in values.items():
         if name in SETTING_NAMES["integration"]:
-            integ[name] = _parse_setting(Integration, name, value)
+            integ[name] = value
         elif name in SETTING_NAMES["thresholds"]:
-            thr[name] = _parse_setting(Thresholds, name, value)
+            thr[name] = value
         else:
             params[name] = value
     return params, Integration(**integ), Thresholds(**thr)

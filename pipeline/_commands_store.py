@@ -1,4 +1,5 @@
-"""The catalogs' subcommands: ``list``, ``inspect``, ``verify`` and ``plot``."""
+"""The subcommands that read a store: ``list``, ``inspect``, ``verify`` and ``plot`` (the text
+and figures they print and write, over the public :mod:`catalogs` functions)."""
 
 from __future__ import annotations
 
@@ -30,7 +31,7 @@ def _table(rows: list[list[str]], header: list[str]) -> str:
 
 def _pick_sweep(store: str, name: str | None) -> str:
     """``name``, or the only sweep of the store when none is given."""
-    from ._atlas import list_sweeps
+    from catalogs import list_sweeps
 
     if name is not None:
         return name
@@ -44,7 +45,7 @@ def _pick_sweep(store: str, name: str | None) -> str:
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
-    from ._atlas import list_sweeps
+    from catalogs import list_sweeps  # zarr only: starts at once
 
     rows = list_sweeps(args.store)
     if not rows:
@@ -70,7 +71,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
-    from ._atlas import sweep_summary
+    from catalogs import sweep_summary
 
     name = _pick_sweep(args.store, args.sweep)
     try:
@@ -78,7 +79,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     except InputError:
         raise
     except Exception as exc:  # damage the summary cannot read around (a coordinate, metadata)
-        from ._verify import REPAIR_HINT
+        from catalogs import REPAIR_HINT
 
         print(f"sweep {name!r} in {args.store} cannot be read: {type(exc).__name__}: "
               f"{' '.join(str(exc).split())[:160]}")
@@ -97,7 +98,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     out += ["", f"completion: {s['chunks_done']} of {s['chunks_total']} chunks of "
             f"{' x '.join(str(c) for c in s['chunk_shape'])} points ({state})"]
     if s["damaged"]:
-        from ._verify import REPAIR_HINT
+        from catalogs import REPAIR_HINT
 
         out += ["", f"DAMAGED: {len(s['damaged'])} chunks cannot be read (their points count as "
                 "not computed below):"]
@@ -128,11 +129,9 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from ._store import check_store
-    from ._verify import REPAIR_HINT, verify_store
+    from catalogs import REPAIR_HINT, verify_store
 
-    path = check_store(args.store)
-    reports = verify_store(path, args.sweep)
+    reports = verify_store(args.store, args.sweep)
     if args.sweep is None and not reports:
         print(f"{args.store}: no sweeps")
         return 0
@@ -162,8 +161,7 @@ def _hysteresis_lines(store, name) -> list[str]:
     """inspect's lines on a continuation sweep's jumps and coexistence (read lazily)."""
     import numpy as np
 
-    from ._atlas import open_sweep
-    from ._hysteresis import coexistence, continued_axis, jump_counts
+    from catalogs import coexistence, continued_axis, jump_counts, open_sweep
 
     ds = open_sweep(store, name)
     axis = continued_axis(ds)
@@ -186,28 +184,27 @@ def _hysteresis_lines(store, name) -> list[str]:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from . import _plots
-    from ._atlas import open_sweep
+    import catalogs
 
     if args.at and args.kind != "bifurcation":
         raise InputError(f"--at {args.at!r} applies only to 'plot bifurcation' (the values of "
                          f"the held axis); drop it for {args.kind!r}")
     name = _pick_sweep(args.store, args.sweep)
-    ds = open_sweep(args.store, name)
+    ds = catalogs.open_sweep(args.store, name)
     path = args.output or f"{name}-{args.kind}.png"
     draw = {
-        "regime-map": _plots.plot_regime_map,
-        "lle-map": _plots.plot_lle_map,
-        "period-map": _plots.plot_period_map,
-        "separation-map": _plots.plot_separation_map,
+        "regime-map": catalogs.plot_regime_map,
+        "lle-map": catalogs.plot_lle_map,
+        "period-map": catalogs.plot_period_map,
+        "separation-map": catalogs.plot_separation_map,
     }
     if args.kind in ("hysteresis", "jumps"):
-        {"hysteresis": _plots.plot_hysteresis, "jumps": _plots.plot_jumps}[args.kind](ds, path)
+        {"hysteresis": catalogs.plot_hysteresis, "jumps": catalogs.plot_jumps}[args.kind](ds, path)
     else:
         # a sweep run both ways draws one direction (--direction, default up)
-        ds = _plots._one_direction(ds, args.direction)
+        ds = catalogs.select_direction(ds, args.direction)
         if args.kind == "bifurcation":
-            _plots.plot_bifurcation(ds, at=args.at or None, path=path)
+            catalogs.plot_bifurcation(ds, at=args.at or None, path=path)
         else:
             draw[args.kind](ds, path)
     print(f"figure written to {path}")

@@ -1,4 +1,4 @@
-"""The pipeline's subcommands: ``submit``, ``status`` and ``cluster``."""
+"""The subcommands of a sweep: ``submit``, ``status``, ``cluster`` and ``reclassify``."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import threading
 from workers import InputError
 
 from ._cores import default_workers
+from ._settings_text import parse_sets
 
 __all__ = ["register"]
 
@@ -58,8 +59,7 @@ def _cmd_submit(args: argparse.Namespace) -> int:
 
 
 def _cmd_status(args: argparse.Namespace) -> int:
-    from catalogs._atlas import list_sweeps  # zarr only: starts at once
-    from catalogs._verify import REPAIR_HINT, counts_robust
+    from catalogs import REPAIR_HINT, counts_robust, list_sweeps  # zarr only: starts at once
     from workers import REGIMES
 
     sweeps = list_sweeps(args.store)
@@ -147,13 +147,7 @@ def _cmd_reclassify(args: argparse.Namespace) -> int:
 
     from ._reclassify import reclassify
 
-    changes = {}
-    for item in args.set or []:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise InputError(f"--set {item!r} is not NAME=VALUE; write e.g. --set "
-                             "lle_zero_tolerance=0.01")
-        changes[key.strip()] = value.strip()
+    changes = parse_sets(args.set, example="lle_zero_tolerance=0.01")
     if not changes:
         raise InputError("reclassify needs at least one --set NAME=VALUE, e.g. --set "
                          "lle_zero_tolerance=0.01")
