@@ -16,7 +16,7 @@ from workers._exports import lazy_exports
 _LAZY = {
     "Chunk": ".plan", "plan_chunks": ".plan", "iter_chunks": ".plan",
     "SweepSummary": ".run", "run_sweep": ".run",
-    "Axis": ".spec", "SweepSpec": ".spec", "load_spec": ".spec", "parse_spec": ".spec",
+    "Axis": "._axis", "SweepSpec": ".spec", "load_spec": ".spec", "parse_spec": ".spec",
     "submit": "._submit", "close_session": "._submit", "reclassify": "._reclassify",
 }
 

@@ -32,15 +32,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from workers import (
     PARAMETERS,
@@ -53,7 +50,9 @@ from workers import (
     resolve_parameters,
 )
 
+from ._axis import AXIS_KEYS, MAX_AXIS_POINTS, Axis
 from ._settings_text import settings_from_text
+from ._toml import check_keys, emit_toml_value
 
 __all__ = ["Axis", "SweepSpec", "load_spec", "parse_spec", "DEFAULT_CHUNK", "INITIAL_POLICIES",
            "SWEEP_KEYS", "AXIS_KEYS", "MAX_AXIS_POINTS", "MAX_GRID_POINTS", "MAX_CHUNKS",
@@ -69,7 +68,6 @@ DIRECTION_CHOICES = ("up", "down", "both")
 #: The default axis along which ``initial = "continuation"`` carries the final state to the
 #: next point (``continuation_axis`` names another).
 CONTINUATION_AXIS = "mesh_frequency"
-SPACINGS = ("linear", "log")
 
 #: The keys of the ``[sweep]`` table: key -> (default, rule and meaning); docs/spec.md is
 #: generated from this (``python docs/generate.py``).
@@ -98,162 +96,20 @@ SWEEP_KEYS: dict[str, tuple[str, str]] = {
                "1 .. the axis length; default min(axis length, 16), and the whole axis along "
                "mesh_frequency with initial = 'continuation' (which requires it)"),
 }
-#: The keys of one axis table of ``[sweep.axes]``: key -> (default, rule and meaning).
-AXIS_KEYS: dict[str, tuple[str, str]] = {
-    "start": ("required with stop, num", "first value, a finite number"),
-    "stop": ("required with start, num", "last value (included), a finite number"),
-    "num": ("required with start, stop", "number of values, an integer >= 1 (start != stop if "
-            "num > 1)"),
-    "spacing": ('"linear"', "'linear' (numpy.linspace) or 'log' (numpy.geomspace, positive "
-                "bounds); with values = [...] only a label, default 'list'"),
-    "values": ("instead of start/stop/num", "an explicit list of finite, strictly increasing "
-               "or decreasing values (a plain list `name = [...]` works too)"),
-}
 _SWEEP_KEYS = tuple(SWEEP_KEYS)
-_RANGE_KEYS = ("start", "stop", "num", "spacing")
 _SPEC_FORMAT = 1  # bump when the canonical content below changes meaning
 # Validate every grid combination (e.g. a contact ratio set by two swept geometry parameters)
 # up to this many points; beyond it, each axis value against the other axis' ends.
 _FULL_CHECK_POINTS = 65536
 
-#: Size limits of one sweep, checked before any axis array is built or anything is written.
-#: An axis is held in memory as its values (and stored whole as a coordinate that xarray loads
-#: as an index), and validated value by value: at most 1e5 values (0.8 MB; ~3 s to validate).
-MAX_AXIS_POINTS = 100_000
+#: Size limits of one sweep, checked before any axis array is built or anything is written
+#: (an axis' own, MAX_AXIS_POINTS, is in pipeline._axis).
 #: Grid points of one sweep: 1e8 (a 1e4 x 1e4 grid; ~330 core-hours at the default settings).
 MAX_GRID_POINTS = 100_000_000
 #: Pipeline chunks (= zarr chunks per variable, one file each, and one dask task each).
 MAX_CHUNKS = 1_000_000
 #: Raw (uncompressed) bytes the sweep's arrays would hold: 1 TiB (zstd stores about 60 % of it).
 MAX_STORE_BYTES = 2**40
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def _check_keys(where: str, table: Mapping, allowed: Sequence[str]) -> None:
-    for key in table:
-        if key not in allowed:
-            raise InputError(f"{where}: unknown key {key!r}; allowed keys are: "
-                             f"{', '.join(allowed)}")
-
-
-@dataclass(frozen=True)
-class Axis:
-    """One grid axis: a public model parameter and its values.
-
-    Parameters
-    ----------
-    name : str
-        A public parameter of the model (``workers.parameter_names(model)``).
-    values : tuple of float
-        Strictly monotonic, finite values.
-    spacing : {'linear', 'log', 'list'}
-        How the values were given (stored as a coordinate attribute).
-    """
-
-    name: str
-    values: tuple[float, ...]
-    spacing: str = "list"
-
-    def __post_init__(self):
-        if self.spacing not in SPACINGS + ("list",):
-            raise InputError(f"axis {self.name!r}: spacing={self.spacing!r} is not allowed; use "
-                             "'linear', 'log' or give values = [...]")
-        if len(self.values) > MAX_AXIS_POINTS:
-            raise InputError(f"axis {self.name!r} has {len(self.values)} values, more than the "
-                             f"limit of {MAX_AXIS_POINTS} points per axis; use fewer points or "
-                             "split the range into several sweeps")
-        vals = tuple(self.values)
-        if not vals:
-            raise InputError(f"axis {self.name!r} is empty; give num >= 1 or at least one value")
-        for v in vals:
-            if not _is_number(v) or not math.isfinite(v):
-                raise InputError(f"axis {self.name!r}: value {v!r} is not a finite number; give "
-                                 "finite real numbers")
-        arr = np.asarray(vals, dtype=float)
-        steps = np.diff(arr)
-        if arr.size > 1 and not (np.all(steps > 0) or np.all(steps < 0)):
-            raise InputError(f"axis {self.name!r}: values {list(vals)!r} must be strictly "
-                             "increasing or strictly decreasing (no repeats); sort them")
-        object.__setattr__(self, "values", tuple(float(v) for v in arr))
-
-    @property
-    def array(self) -> np.ndarray:
-        """The values as a float64 array."""
-        return np.asarray(self.values, dtype=float)
-
-    def __len__(self) -> int:
-        return len(self.values)
-
-    @classmethod
-    def from_table(cls, name: str, table: Any) -> Axis:
-        """Build from ``{start, stop, num, spacing}``, ``{values = [...]}`` or a plain list."""
-        if not isinstance(name, str) or not name.isidentifier():
-            raise InputError(f"[sweep.axes]: {name!r} is not a parameter name; name two "
-                             "parameters, e.g. support_stiffness and mesh_frequency")
-        where = f"[sweep.axes] {name}"
-        if isinstance(table, (list, tuple, np.ndarray)):
-            table = {"values": list(table)}
-        if not isinstance(table, Mapping):
-            raise InputError(f"{where} = {table!r} is not a table; write {name} = "
-                             "{ start = ..., stop = ..., num = ... } or { values = [...] }")
-        if "values" in table:
-            if set(table) - {"values", "spacing"}:
-                raise InputError(f"{where}: give either values = [...] or start/stop/num, "
-                                 f"not both (got keys {sorted(table)!r})")
-            values = table["values"]
-            if not isinstance(values, (list, tuple, np.ndarray)):
-                raise InputError(f"{where}: values={values!r} is not a list; write values = "
-                                 "[0.5, 1.0, 1.5]")
-            values = values.tolist() if isinstance(values, np.ndarray) else list(values)
-            ax = cls(name, tuple(values), table.get("spacing", "list"))
-            if ax.spacing == "log" and min(ax.values) <= 0:
-                raise InputError(f"{where}: spacing='log' needs positive values, got "
-                                 f"{min(ax.values)!r}; use positive values or drop spacing")
-            return ax
-        _check_keys(where, table, _RANGE_KEYS + ("values",))
-        missing = [k for k in ("start", "stop", "num") if k not in table]
-        if missing:
-            raise InputError(f"{where}: missing {', '.join(missing)}; write {name} = "
-                             "{ start = ..., stop = ..., num = ... } or { values = [...] }")
-        start, stop, num = table["start"], table["stop"], table["num"]
-        spacing = table.get("spacing", "linear")
-        for key, v in (("start", start), ("stop", stop)):
-            if not _is_number(v) or not math.isfinite(v):
-                raise InputError(f"{where}: {key}={v!r} is not a finite number; give a real "
-                                 "number")
-        if isinstance(num, bool) or not isinstance(num, int):
-            raise InputError(f"{where}: num={num!r} is not an integer; give the number of "
-                             "points, e.g. num = 16")
-        if num == 0:
-            raise InputError(f"{where}: num=0 makes an empty axis; give num >= 1")
-        if num < 1:
-            raise InputError(f"{where}: num={num!r} must be >= 1; give the number of points")
-        if num > MAX_AXIS_POINTS:
-            raise InputError(f"{where}: num={num!r} is more than the limit of "
-                             f"{MAX_AXIS_POINTS} points per axis; use fewer points or split "
-                             "the range into several sweeps")
-        if spacing not in SPACINGS:
-            raise InputError(f"{where}: spacing={spacing!r} is not allowed; use 'linear' or "
-                             "'log'")
-        if num > 1 and start == stop:
-            raise InputError(f"{where}: start = stop = {start!r} with num={num!r} repeats one "
-                             "value; use num = 1 or different bounds")
-        if spacing == "log":
-            if not (start > 0 and stop > 0):
-                raise InputError(f"{where}: log spacing needs positive bounds, got start="
-                                 f"{start!r}, stop={stop!r}; use positive bounds or spacing = "
-                                 "'linear'")
-            values = np.geomspace(float(start), float(stop), num)
-        else:
-            values = np.linspace(float(start), float(stop), num)
-        return cls(name, tuple(values.tolist()), spacing)
-
-    def as_table(self) -> dict[str, Any]:
-        """A TOML-able table that rebuilds these exact values (and the spacing label)."""
-        return {"values": list(self.values), "spacing": self.spacing}
 
 
 def _check_store(store: Any) -> str:
@@ -294,20 +150,6 @@ def _sweep_settings(integration: Any, thresholds: Any) -> tuple[Integration, Thr
                              "workers.Integration and workers.Thresholds")
     _, integ, thr = settings_from_text(values)
     return integ, thr
-
-
-def _emit_toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_emit_toml_value(v) for v in value) + "]"
-    raise TypeError(f"cannot write {value!r} as TOML")
 
 
 @dataclass(frozen=True)
@@ -522,7 +364,7 @@ class SweepSpec:
         if chunks is None:
             given: dict[str, Any] = {}
         elif isinstance(chunks, Mapping):
-            _check_keys("[sweep.chunks]", chunks, names)
+            check_keys("[sweep.chunks]", chunks, names)
             given = dict(chunks)
         elif isinstance(chunks, (list, tuple)) and len(chunks) == 2:
             given = dict(zip(names, chunks, strict=True))
@@ -624,23 +466,23 @@ class SweepSpec:
 
     def to_toml(self) -> str:
         """TOML text that :func:`parse_spec` turns back into an equal spec."""
-        lines = ["[sweep]", f"name = {_emit_toml_value(self.name)}",
-                 f"model = {_emit_toml_value(self.model)}",
-                 f"store = {_emit_toml_value(str(self.store))}",
-                 f"initial = {_emit_toml_value(self.initial)}"]
+        lines = ["[sweep]", f"name = {emit_toml_value(self.name)}",
+                 f"model = {emit_toml_value(self.model)}",
+                 f"store = {emit_toml_value(str(self.store))}",
+                 f"initial = {emit_toml_value(self.initial)}"]
         for key in ("direction", "continuation_axis"):
             if getattr(self, key) is not None:
-                lines.append(f"{key} = {_emit_toml_value(getattr(self, key))}")
+                lines.append(f"{key} = {emit_toml_value(getattr(self, key))}")
         lines += ["", "[sweep.axes]"]
         for ax in self.axes:
-            lines.append(f"{ax.name} = {{ values = {_emit_toml_value(list(ax.values))}, "
-                         f"spacing = {_emit_toml_value(ax.spacing)} }}")
+            lines.append(f"{ax.name} = {{ values = {emit_toml_value(list(ax.values))}, "
+                         f"spacing = {emit_toml_value(ax.spacing)} }}")
         if self.params:
             lines += ["", "[sweep.params]"]
-            lines += [f"{k} = {_emit_toml_value(v)}" for k, v in self.params.items()]
+            lines += [f"{k} = {emit_toml_value(v)}" for k, v in self.params.items()]
         lines += ["", "[sweep.integration]"]
-        lines += [f"{k} = {_emit_toml_value(v)}" for k, v in self.integration.as_dict().items()]
-        lines += [f"{k} = {_emit_toml_value(v)}" for k, v in self.thresholds.as_dict().items()]
+        lines += [f"{k} = {emit_toml_value(v)}" for k, v in self.integration.as_dict().items()]
+        lines += [f"{k} = {emit_toml_value(v)}" for k, v in self.thresholds.as_dict().items()]
         lines += ["", "[sweep.chunks]"]
         lines += [f"{a.name} = {c}" for a, c in zip(self.axes, self.chunks, strict=True)]
         return "\n".join(lines) + "\n"
@@ -683,12 +525,12 @@ def parse_spec(text: str, *, store: Any = None, source: str = "spec") -> SweepSp
     except tomllib.TOMLDecodeError as exc:
         msg = " ".join(str(exc).split())
         raise InputError(f"{source}: malformed TOML: {msg}; fix the syntax") from None
-    _check_keys(source, data, ("sweep",))
+    check_keys(source, data, ("sweep",))
     sweep = data.get("sweep")
     if not isinstance(sweep, Mapping):
         raise InputError(f"{source}: no [sweep] table; start the file with [sweep] and "
                          "name = ..., model = ..., then [sweep.axes]")
-    _check_keys("[sweep]", sweep, _SWEEP_KEYS)
+    check_keys("[sweep]", sweep, _SWEEP_KEYS)
     if "name" not in sweep:
         raise InputError("[sweep]: missing name; add e.g. name = \"demo\"")
     if "axes" not in sweep:
