@@ -44,10 +44,12 @@ from workers import (
     SETTING_NAMES,
     InputError,
     Integration,
+    ResolvedParameters,
     Thresholds,
     canonical_settings,
     parameter_names,
     resolve_parameters,
+    with_overrides,
 )
 
 from ._axis import AXIS_KEYS, MAX_AXIS_POINTS, Axis
@@ -185,8 +187,9 @@ class SweepSpec:
 
     Attributes
     ----------
-    resolved_params : dict
-        The complete fixed parameter set (defaults updated by ``params``), swept ones excluded.
+    resolved_params : workers.ResolvedParameters
+        The complete fixed parameter set (defaults updated by ``params``), swept ones excluded:
+        resolved here, once; the store and the workers take it as it is.
     fingerprint : str
         SHA-256 of the canonical spec content (everything that affects stored values or layout;
         not the store path, not the text's formatting).
@@ -204,7 +207,7 @@ class SweepSpec:
     text: str | None = field(default=None, compare=False, repr=False)
     direction: str | None = None
     continuation_axis: str | None = None
-    resolved_params: dict = field(init=False, compare=False, repr=False)
+    resolved_params: ResolvedParameters = field(init=False, compare=False, repr=False)
     fingerprint: str = field(init=False, compare=False, repr=False)
 
     def __post_init__(self):
@@ -253,8 +256,7 @@ class SweepSpec:
                              "split it into several sweeps")
         set_(self, "axes", axes)
         set_(self, "params", {k: resolved[k] for k in params})
-        set_(self, "resolved_params",
-             {k: v for k, v in resolved.items() if k not in {a.name for a in axes}})
+        set_(self, "resolved_params", resolved.without(a.name for a in axes))
         # settings
         integ, thr = _sweep_settings(self.integration, self.thresholds)
         set_(self, "integration", integ)
@@ -277,7 +279,7 @@ class SweepSpec:
                              "continuation_axis to one of them or use initial = 'fixed'")
         set_(self, "chunks", self._build_chunks(self.chunks, axes, along if cont else None))
         self._check_size()  # cheap, so before the value checks (seconds for 1e5-point axes)
-        self._check_values(axes, params)
+        self._check_values(axes, resolved)
         set_(self, "store", _check_store(self.store))
         if self.text is None:
             set_(self, "text", self.to_toml())
@@ -306,7 +308,7 @@ class SweepSpec:
                              "exactly two, e.g. support_stiffness and mesh_frequency")
         return built[0], built[1]
 
-    def _check_values(self, axes: tuple[Axis, Axis], params: dict) -> None:
+    def _check_values(self, axes: tuple[Axis, Axis], resolved: ResolvedParameters) -> None:
         """Every grid point's parameter set must resolve (values through the model's rules).
 
         All points are checked up to ``_FULL_CHECK_POINTS``; beyond, every value of each axis
@@ -317,7 +319,7 @@ class SweepSpec:
 
         def error(overrides: dict) -> str | None:
             try:
-                resolve_parameters(self.model, {**params, **overrides})
+                with_overrides(resolved, overrides)
             except InputError as exc:
                 return str(exc)
             return None

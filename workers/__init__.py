@@ -15,11 +15,13 @@ from .parameters import (
     STIFFNESS_FORMS,
     DimensionlessGroups,
     ParameterInfo,
+    ResolvedParameters,
     default_parameters,
     dimensionless_groups,
     gear_geometry,
     parameter_names,
     resolve_parameters,
+    with_overrides,
 )
 from .settings import (
     LEGACY_VALUES,
@@ -61,6 +63,8 @@ __all__ = [
     "gear_geometry",
     "parameter_names",
     "resolve_parameters",
+    "ResolvedParameters",
+    "with_overrides",
     "Integration",
     "Thresholds",
     "SETTING_NAMES",

@@ -22,6 +22,7 @@ from .parameters import (
     dimensionless_groups,
     parameter_names,
     resolve_parameters,
+    with_overrides,
 )
 from .settings import Integration, Thresholds
 
@@ -46,7 +47,7 @@ def state_names(model: str) -> tuple[str, ...]:
 
 def _prepare(model: str, params: dict | None, varying: dict[str, np.ndarray]):
     """Resolve every point's parameters and dimensionless groups; arrays of shape S."""
-    base = resolve_parameters(model, params)
+    base = resolve_parameters(model, params)  # as it is when already resolved (a sweep's)
     names = list(varying)
     arrays = [np.asarray(varying[n]) for n in names]
     for n in names:
@@ -67,7 +68,7 @@ def _prepare(model: str, params: dict | None, varying: dict[str, np.ndarray]):
     for i in range(n_points):
         overrides = {n: (f[i].item() if hasattr(f[i], "item") else f[i])
                      for n, f in zip(names, flat, strict=True)}
-        groups.append(dimensionless_groups(model, resolve_parameters(model, {**base, **overrides})))
+        groups.append(dimensionless_groups(model, with_overrides(base, overrides)))
     return base, shape, groups
 
 
@@ -103,7 +104,8 @@ def run_chunk(model: str, params: dict | None, varying: dict[str, np.ndarray], *
     ----------
     model : {'gear6dof', 'sdof'}
     params : dict or None
-        Fixed parameter overrides of the model defaults.
+        Fixed parameter overrides of the model defaults (strings are parsed), or a
+        :class:`workers.ResolvedParameters` (what a sweep spec passes), taken as it is.
     varying : dict of str to ndarray
         Parameter name -> values, arrays that broadcast to one chunk shape S (e.g.
         ``np.meshgrid(a, b, indexing="ij")``, or the open grid ``np.ix_(a, b)``, which is
@@ -209,7 +211,8 @@ def run_point(model: str, params: dict | None = None, *, integration: Integratio
     ----------
     model : {'gear6dof', 'sdof'}
     params : dict, optional
-        Parameter overrides (strings are parsed).
+        Parameter overrides (strings are parsed), or a :class:`workers.ResolvedParameters`,
+        taken as it is.
     initial_state : ndarray, optional
         Full initial state (10 components for 'gear6dof', 2 for 'sdof'); default from ``x0``,
         ``v0`` with the bearings at their static deflection.

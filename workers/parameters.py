@@ -20,6 +20,8 @@ __all__ = [
     "parameter_names",
     "default_parameters",
     "resolve_parameters",
+    "ResolvedParameters",
+    "with_overrides",
     "GearGeometry",
     "DimensionlessGroups",
     "gear_geometry",
@@ -182,27 +184,71 @@ def _coerce(info: ParameterInfo, value: Any) -> Any:
     return out
 
 
-def resolve_parameters(model: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+class ResolvedParameters(dict):
+    """Parameter values of ``model`` that are parsed and checked: what
+    :func:`resolve_parameters` returns (the complete set), or a part of one
+    (:meth:`without`, e.g. a sweep's fixed parameters without the swept ones).
+
+    A plain ``dict`` otherwise (JSON, equality, ``{**p}``). :func:`resolve_parameters`,
+    :func:`workers.run_chunk` and :func:`workers.run_point` take it as it is, without parsing
+    its values again; do not change it in place (``dict(p)`` is a plain, mutable copy).
+    """
+
+    __slots__ = ("model",)
+
+    def __init__(self, model: str, values: dict[str, Any]):
+        super().__init__(values)
+        self.model = model
+
+    def __reduce__(self):  # pickled to dask workers with its model
+        return (ResolvedParameters, (self.model, dict(self)))
+
+    def without(self, names) -> ResolvedParameters:
+        """These values less ``names`` (still resolved: the names left out fall back to their
+        defaults, as in the set they came from)."""
+        names = set(names)
+        return ResolvedParameters(self.model, {k: v for k, v in self.items() if k not in names})
+
+
+def resolve_parameters(model: str, overrides: dict[str, Any] | None = None) -> ResolvedParameters:
     """Defaults of ``model`` updated by ``overrides``, every value parsed and validated.
 
     Parameters
     ----------
     model : {'gear6dof', 'sdof'}
     overrides : dict, optional
-        Public parameter names to values; strings (from the CLI) are parsed.
+        Public parameter names to values; strings (from the CLI) are parsed. A
+        :class:`ResolvedParameters` of ``model`` is taken as it is (only the defaults of the
+        names it leaves out are added).
 
     Returns
     -------
-    dict
-        The complete parameter set. For 'gear6dof' the geometry is checked too (contact
-        ratio in (1, 2)).
+    ResolvedParameters
+        The complete parameter set (a dict). For 'gear6dof' the geometry is checked too
+        (contact ratio in (1, 2)).
 
     Raises
     ------
     InputError
         For an unknown name or a bad value, with a one-line message naming it.
     """
-    params = default_parameters(model)
+    if isinstance(overrides, ResolvedParameters) and overrides.model == model:
+        if len(overrides) == len(parameter_names(model)):
+            return overrides
+        return ResolvedParameters(model, {**default_parameters(model), **overrides})
+    return _resolve(model, default_parameters(model), overrides)
+
+
+def with_overrides(base: ResolvedParameters, overrides: dict[str, Any]) -> ResolvedParameters:
+    """``resolve_parameters(base.model, {**base, **overrides})`` without parsing ``base``'s
+    values again: one grid point of a sweep (``base``: its resolved fixed parameters)."""
+    model = base.model
+    return _resolve(model, dict(resolve_parameters(model, base)), overrides)
+
+
+def _resolve(model: str, params: dict[str, Any], overrides: dict[str, Any] | None
+             ) -> ResolvedParameters:
+    """``params`` (resolved values of ``model``) updated by ``overrides``, parsed and checked."""
     for name, value in (overrides or {}).items():
         if name not in PARAMETERS:
             raise InputError(f"unknown parameter {name!r}; the parameters of model {model!r} are: "
@@ -214,7 +260,7 @@ def resolve_parameters(model: str, overrides: dict[str, Any] | None = None) -> d
         params[name] = _coerce(info, value)
     if model == "gear6dof":
         gear_geometry(params)  # raises on a contact ratio outside (1, 2)
-    return params
+    return ResolvedParameters(model, params)
 
 
 @dataclass(frozen=True)
