@@ -37,6 +37,7 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from workers import (
@@ -154,9 +155,16 @@ def _sweep_settings(integration: Any, thresholds: Any) -> tuple[Integration, Thr
     return integ, thr
 
 
-@dataclass(frozen=True)
+#: ``SweepSpec(params=...)`` left out: no fixed overrides.
+_NO_PARAMS: Mapping[str, Any] = MappingProxyType({})
+
+
+@dataclass(frozen=True, init=False)
 class SweepSpec:
     """A complete, validated sweep: model, two axes, fixed parameters, settings, chunking, store.
+
+    What it is given is converted and checked once, when it is built (by ``_typed_fields``);
+    its fields then hold typed values only (see Attributes).
 
     Parameters
     ----------
@@ -187,6 +195,16 @@ class SweepSpec:
 
     Attributes
     ----------
+    name, model, initial, direction, continuation_axis, text
+        As given (``text`` generated when not given).
+    axes : (Axis, Axis)
+    params : dict
+        The given fixed overrides, resolved.
+    integration : workers.Integration
+    thresholds : workers.Thresholds
+    chunks : (int, int)
+    store : str
+        The absolute store path.
     resolved_params : workers.ResolvedParameters
         The complete fixed parameter set (defaults updated by ``params``), swept ones excluded:
         resolved here, once; the store and the workers take it as it is.
@@ -196,206 +214,35 @@ class SweepSpec:
     """
 
     name: str
-    axes: Any
-    model: str = "gear6dof"
-    params: Mapping[str, Any] = field(default_factory=dict)
-    integration: Any = None
-    thresholds: Any = None
-    chunks: Any = None
-    initial: str = "fixed"
-    store: Any = "atlas.zarr"
-    text: str | None = field(default=None, compare=False, repr=False)
-    direction: str | None = None
-    continuation_axis: str | None = None
+    axes: tuple[Axis, Axis]
+    model: str
+    params: dict[str, Any]  # the given fixed overrides, resolved
+    integration: Integration
+    thresholds: Thresholds
+    chunks: tuple[int, int]
+    initial: str
+    store: str  # absolute
+    text: str = field(compare=False, repr=False)
+    direction: str | None
+    continuation_axis: str | None
     resolved_params: ResolvedParameters = field(init=False, compare=False, repr=False)
     fingerprint: str = field(init=False, compare=False, repr=False)
 
-    def __post_init__(self):
-        set_ = object.__setattr__
-        from catalogs._schema import check_new_name  # the one rule, shared with the store
-
-        check_new_name(self.name)
-        if not isinstance(self.model, str) or self.model not in _models():
-            raise InputError(f"model={self.model!r} is not a model; use one of "
-                             f"{', '.join(_models())}")
-        names = parameter_names(self.model)
-        if self.initial not in INITIAL_POLICIES:
-            raise InputError(f"initial={self.initial!r} is not an initial-state policy; use "
-                             f"{' or '.join(repr(p) for p in INITIAL_POLICIES)}")
-        # fixed parameters
-        if not isinstance(self.params, Mapping):
-            raise InputError(f"params={self.params!r} is not a table of parameter values")
-        params = dict(self.params)
-        resolved = resolve_parameters(self.model, params)
-        # axes
-        axes = self._build_axes(self.axes)
-        seen = set()
-        for ax in axes:
-            if ax.name not in PARAMETERS:
-                raise InputError(f"[sweep.axes]: unknown parameter {ax.name!r}; the parameters "
-                                 f"of model {self.model!r} are: {', '.join(names)}")
-            if ax.name not in names:
-                raise InputError(f"[sweep.axes]: parameter {ax.name!r} does not belong to model "
-                                 f"{self.model!r}; its parameters are: {', '.join(names)}")
-            kind = PARAMETERS[ax.name].kind
-            if kind not in ("float", "int"):
-                raise InputError(f"[sweep.axes]: parameter {ax.name!r} is a {kind} parameter "
-                                 "and cannot be swept; sweep a numeric parameter")
-            if ax.name in seen:
-                raise InputError(f"[sweep.axes]: parameter {ax.name!r} is swept twice; sweep two "
-                                 "different parameters")
-            seen.add(ax.name)
-            if ax.name in params:
-                raise InputError(f"parameter {ax.name!r} is both fixed in [sweep.params] "
-                                 f"({params[ax.name]!r}) and swept in [sweep.axes]; remove one")
-        n0, n1 = len(axes[0]), len(axes[1])
-        if n0 * n1 > MAX_GRID_POINTS:
-            raise InputError(f"[sweep.axes]: the grid {axes[0].name} x {axes[1].name} = {n0} x "
-                             f"{n1} = {n0 * n1:.3g} points is more than the limit of "
-                             f"{MAX_GRID_POINTS:.0e} points per sweep; use fewer points or "
-                             "split it into several sweeps")
-        set_(self, "axes", axes)
-        set_(self, "params", {k: resolved[k] for k in params})
-        set_(self, "resolved_params", resolved.without(a.name for a in axes))
-        # settings
-        integ, thr = _sweep_settings(self.integration, self.thresholds)
-        set_(self, "integration", integ)
-        set_(self, "thresholds", thr)
-        # continuation
-        cont = self.initial == "continuation"
-        for key in ("direction", "continuation_axis"):
-            value = getattr(self, key)
-            if value is not None and not cont:
-                raise InputError(f"{key}={value!r} applies only to initial = 'continuation' "
-                                 f"(this spec has initial = {self.initial!r}); remove {key} "
-                                 "or set initial = 'continuation'")
-        if self.direction is not None and self.direction not in DIRECTION_CHOICES:
-            raise InputError(f"direction={self.direction!r} is not a sweep direction; use "
-                             f"{', '.join(repr(d) for d in DIRECTION_CHOICES)}")
-        along = self.continuation_axis or CONTINUATION_AXIS
-        if cont and along not in seen:
-            raise InputError(f"initial='continuation' continues along {along!r}, which is not "
-                             f"an axis (axes: {axes[0].name}, {axes[1].name}); set "
-                             "continuation_axis to one of them or use initial = 'fixed'")
-        set_(self, "chunks", self._build_chunks(self.chunks, axes, along if cont else None))
-        self._check_size()  # cheap, so before the value checks (seconds for 1e5-point axes)
-        self._check_values(axes, resolved)
-        set_(self, "store", _check_store(self.store))
-        if self.text is None:
-            set_(self, "text", self.to_toml())
-        set_(self, "fingerprint", hashlib.sha256(self.canonical().encode()).hexdigest())
+    def __init__(self, name: str, axes: Any, model: str = "gear6dof",
+                 params: Mapping[str, Any] = _NO_PARAMS, integration: Any = None,
+                 thresholds: Any = None, chunks: Any = None, initial: str = "fixed",
+                 store: Any = "atlas.zarr", text: str | None = None,
+                 direction: str | None = None, continuation_axis: str | None = None):
+        typed = _typed_fields(name, axes, model, params, integration, thresholds, chunks,
+                              initial, store, direction, continuation_axis)
+        for key, value in typed.items():
+            object.__setattr__(self, key, value)
+        object.__setattr__(self, "text", self.to_toml() if text is None else text)
+        object.__setattr__(self, "fingerprint",
+                           hashlib.sha256(self.canonical().encode()).hexdigest())
 
     def __hash__(self) -> int:
         return hash(self.fingerprint)
-
-    # -- construction helpers -------------------------------------------------------------
-    @staticmethod
-    def _build_axes(axes: Any) -> tuple[Axis, Axis]:
-        if isinstance(axes, Mapping):
-            for k in axes:
-                if not isinstance(k, str) or not k.isidentifier():
-                    raise InputError(f"[sweep.axes]: {k!r} is not a parameter name; name two "
-                                     "parameters, e.g. support_stiffness and mesh_frequency")
-            built = [Axis.from_table(k, v) for k, v in axes.items()]
-        elif isinstance(axes, (list, tuple)) and all(isinstance(a, Axis) for a in axes):
-            built = list(axes)
-        else:
-            raise InputError(f"axes={axes!r} is not a table of two axes; write [sweep.axes] with "
-                             "two parameters")
-        if len(built) != 2:
-            raise InputError(f"[sweep.axes] has {len(built)} axes "
-                             f"({', '.join(a.name for a in built) or 'none'}); a sweep needs "
-                             "exactly two, e.g. support_stiffness and mesh_frequency")
-        return built[0], built[1]
-
-    def _check_values(self, axes: tuple[Axis, Axis], resolved: ResolvedParameters) -> None:
-        """Every grid point's parameter set must resolve (values through the model's rules).
-
-        All points are checked up to ``_FULL_CHECK_POINTS``; beyond, every value of each axis
-        against both end values of the other. A failure that the value causes on its own is
-        reported as that axis value's error, otherwise as the point's.
-        """
-        a, b = axes
-
-        def error(overrides: dict) -> str | None:
-            try:
-                with_overrides(resolved, overrides)
-            except InputError as exc:
-                return str(exc)
-            return None
-
-        if len(a) * len(b) <= _FULL_CHECK_POINTS:
-            pairs = ((x, y) for x in a.values for y in b.values)
-        else:
-            def ends(ax):
-                return sorted({ax.values[0], ax.values[-1]})
-            pairs = [(x, y) for x in a.values for y in ends(b)]
-            pairs += [(x, y) for x in ends(a) for y in b.values]
-        for x, y in pairs:
-            msg = error({a.name: x, b.name: y})
-            if msg is None:
-                continue
-            for ax, v in ((a, x), (b, y)):
-                if error({ax.name: v}) == msg:
-                    raise InputError(f"[sweep.axes] {ax.name}: value {v!r} is invalid: {msg}")
-            raise InputError(f"[sweep.axes] point {a.name}={x!r}, {b.name}={y!r} is invalid: "
-                             f"{msg}")
-
-    def _check_size(self) -> None:
-        """Refuse a sweep with too many chunks or whose arrays would exceed MAX_STORE_BYTES."""
-        from catalogs import bytes_per_point
-
-        g0, g1 = self.chunk_grid
-        if g0 * g1 > MAX_CHUNKS:
-            raise InputError(f"[sweep.chunks] {self.axes[0].name}={self.chunks[0]}, "
-                             f"{self.axes[1].name}={self.chunks[1]} make {g0} x {g1} = "
-                             f"{g0 * g1} chunks, more than the limit of {MAX_CHUNKS} chunks per "
-                             "sweep; use larger chunks")
-        raw = bytes_per_point(self.model, self.integration, self.direction) * self.size
-        if raw > MAX_STORE_BYTES:
-            raise InputError(f"the sweep would store {raw / 1e12:.3g} TB uncompressed "
-                             f"({self.size} points x {raw // self.size} bytes), more than the "
-                             f"limit of {MAX_STORE_BYTES / 1e12:.3g} TB ({MAX_STORE_BYTES} "
-                             "bytes) per sweep; use fewer points or fewer sample_periods, or "
-                             "split it into several sweeps")
-
-    @staticmethod
-    def _build_chunks(chunks: Any, axes: tuple[Axis, Axis], along: str | None
-                      ) -> tuple[int, int]:
-        names = [a.name for a in axes]
-        if chunks is None:
-            given: dict[str, Any] = {}
-        elif isinstance(chunks, Mapping):
-            check_keys("[sweep.chunks]", chunks, names)
-            given = dict(chunks)
-        elif isinstance(chunks, (list, tuple)) and len(chunks) == 2:
-            given = dict(zip(names, chunks, strict=True))
-        else:
-            raise InputError(f"chunks={chunks!r} is not a table; write [sweep.chunks] with "
-                             f"{names[0]} = N and {names[1]} = M")
-        out = []
-        for ax in axes:
-            n = len(ax)
-            full = ax.name == along
-            if ax.name not in given:
-                out.append(n if full else min(n, DEFAULT_CHUNK))
-                continue
-            c = given[ax.name]
-            if isinstance(c, bool) or not isinstance(c, int):
-                raise InputError(f"[sweep.chunks] {ax.name}={c!r} is not an integer; give points "
-                                 "per chunk, e.g. 16")
-            if c < 1:
-                raise InputError(f"[sweep.chunks] {ax.name}={c!r} must be >= 1; give points per "
-                                 "chunk, e.g. 16")
-            if c > n:
-                raise InputError(f"[sweep.chunks] {ax.name}={c!r} is larger than the axis "
-                                 f"({n} points); use at most {n}")
-            if full and c != n:
-                raise InputError(f"[sweep.chunks] {ax.name}={c!r}: with initial = "
-                                 f"'continuation' each chunk must hold whole {ax.name} rows "
-                                 f"({n} points); set it to {n} or remove it")
-            out.append(c)
-        return out[0], out[1]
 
     # -- derived --------------------------------------------------------------------------
     @property
@@ -488,6 +335,193 @@ class SweepSpec:
         lines += ["", "[sweep.chunks]"]
         lines += [f"{a.name} = {c}" for a, c in zip(self.axes, self.chunks, strict=True)]
         return "\n".join(lines) + "\n"
+
+
+def _typed_fields(name: Any, axes: Any, model: Any, params: Any, integration: Any,
+                  thresholds: Any, chunks: Any, initial: Any, store: Any, direction: Any,
+                  continuation_axis: Any) -> dict[str, Any]:
+    """The fields of a :class:`SweepSpec` from what it is given (TOML tables, mappings or typed
+    values): every conversion and every rule of a spec, once, in the order its errors are
+    reported; ``text`` and ``fingerprint`` are derived from these afterwards."""
+    from catalogs._schema import check_new_name  # the one rule, shared with the store
+
+    check_new_name(name)
+    if not isinstance(model, str) or model not in _models():
+        raise InputError(f"model={model!r} is not a model; use one of "
+                         f"{', '.join(_models())}")
+    names = parameter_names(model)
+    if initial not in INITIAL_POLICIES:
+        raise InputError(f"initial={initial!r} is not an initial-state policy; use "
+                         f"{' or '.join(repr(p) for p in INITIAL_POLICIES)}")
+    # fixed parameters
+    if not isinstance(params, Mapping):
+        raise InputError(f"params={params!r} is not a table of parameter values")
+    given = dict(params)
+    resolved = resolve_parameters(model, given)
+    # axes
+    axes = _build_axes(axes)
+    seen = set()
+    for ax in axes:
+        if ax.name not in PARAMETERS:
+            raise InputError(f"[sweep.axes]: unknown parameter {ax.name!r}; the parameters "
+                             f"of model {model!r} are: {', '.join(names)}")
+        if ax.name not in names:
+            raise InputError(f"[sweep.axes]: parameter {ax.name!r} does not belong to model "
+                             f"{model!r}; its parameters are: {', '.join(names)}")
+        kind = PARAMETERS[ax.name].kind
+        if kind not in ("float", "int"):
+            raise InputError(f"[sweep.axes]: parameter {ax.name!r} is a {kind} parameter "
+                             "and cannot be swept; sweep a numeric parameter")
+        if ax.name in seen:
+            raise InputError(f"[sweep.axes]: parameter {ax.name!r} is swept twice; sweep two "
+                             "different parameters")
+        seen.add(ax.name)
+        if ax.name in given:
+            raise InputError(f"parameter {ax.name!r} is both fixed in [sweep.params] "
+                             f"({given[ax.name]!r}) and swept in [sweep.axes]; remove one")
+    n0, n1 = len(axes[0]), len(axes[1])
+    if n0 * n1 > MAX_GRID_POINTS:
+        raise InputError(f"[sweep.axes]: the grid {axes[0].name} x {axes[1].name} = {n0} x "
+                         f"{n1} = {n0 * n1:.3g} points is more than the limit of "
+                         f"{MAX_GRID_POINTS:.0e} points per sweep; use fewer points or "
+                         "split it into several sweeps")
+    # settings
+    integ, thr = _sweep_settings(integration, thresholds)
+    # continuation
+    cont = initial == "continuation"
+    for key in ("direction", "continuation_axis"):
+        value = {'direction': direction, 'continuation_axis': continuation_axis}[key]
+        if value is not None and not cont:
+            raise InputError(f"{key}={value!r} applies only to initial = 'continuation' "
+                             f"(this spec has initial = {initial!r}); remove {key} "
+                             "or set initial = 'continuation'")
+    if direction is not None and direction not in DIRECTION_CHOICES:
+        raise InputError(f"direction={direction!r} is not a sweep direction; use "
+                         f"{', '.join(repr(d) for d in DIRECTION_CHOICES)}")
+    along = continuation_axis or CONTINUATION_AXIS
+    if cont and along not in seen:
+        raise InputError(f"initial='continuation' continues along {along!r}, which is not "
+                         f"an axis (axes: {axes[0].name}, {axes[1].name}); set "
+                         "continuation_axis to one of them or use initial = 'fixed'")
+    chunks = _build_chunks(chunks, axes, along if cont else None)
+    _check_size(model, axes, chunks, integ, direction)  # cheap: before the value checks
+    _check_values(axes, resolved)  # (seconds for 1e5-point axes)
+    return dict(name=name, axes=axes, model=model, params={k: resolved[k] for k in given},
+                integration=integ, thresholds=thr, chunks=chunks, initial=initial,
+                store=_check_store(store), direction=direction,
+                continuation_axis=continuation_axis,
+                resolved_params=resolved.without(a.name for a in axes))
+
+
+def _build_axes(axes: Any) -> tuple[Axis, Axis]:
+    if isinstance(axes, Mapping):
+        for k in axes:
+            if not isinstance(k, str) or not k.isidentifier():
+                raise InputError(f"[sweep.axes]: {k!r} is not a parameter name; name two "
+                                 "parameters, e.g. support_stiffness and mesh_frequency")
+        built = [Axis.from_table(k, v) for k, v in axes.items()]
+    elif isinstance(axes, (list, tuple)) and all(isinstance(a, Axis) for a in axes):
+        built = list(axes)
+    else:
+        raise InputError(f"axes={axes!r} is not a table of two axes; write [sweep.axes] with "
+                         "two parameters")
+    if len(built) != 2:
+        raise InputError(f"[sweep.axes] has {len(built)} axes "
+                         f"({', '.join(a.name for a in built) or 'none'}); a sweep needs "
+                         "exactly two, e.g. support_stiffness and mesh_frequency")
+    return built[0], built[1]
+
+def _check_values(axes: tuple[Axis, Axis], resolved: ResolvedParameters) -> None:
+    """Every grid point's parameter set must resolve (values through the model's rules).
+
+    All points are checked up to ``_FULL_CHECK_POINTS``; beyond, every value of each axis
+    against both end values of the other. A failure that the value causes on its own is
+    reported as that axis value's error, otherwise as the point's.
+    """
+    a, b = axes
+
+    def error(overrides: dict) -> str | None:
+        try:
+            with_overrides(resolved, overrides)
+        except InputError as exc:
+            return str(exc)
+        return None
+
+    if len(a) * len(b) <= _FULL_CHECK_POINTS:
+        pairs = ((x, y) for x in a.values for y in b.values)
+    else:
+        def ends(ax):
+            return sorted({ax.values[0], ax.values[-1]})
+        pairs = [(x, y) for x in a.values for y in ends(b)]
+        pairs += [(x, y) for x in ends(a) for y in b.values]
+    for x, y in pairs:
+        msg = error({a.name: x, b.name: y})
+        if msg is None:
+            continue
+        for ax, v in ((a, x), (b, y)):
+            if error({ax.name: v}) == msg:
+                raise InputError(f"[sweep.axes] {ax.name}: value {v!r} is invalid: {msg}")
+        raise InputError(f"[sweep.axes] point {a.name}={x!r}, {b.name}={y!r} is invalid: "
+                         f"{msg}")
+
+def _check_size(model: str, axes: tuple[Axis, Axis], chunks: tuple[int, int],
+                integration: Integration, direction: str | None) -> None:
+    """Refuse a sweep with too many chunks or whose arrays would exceed MAX_STORE_BYTES."""
+    from catalogs import bytes_per_point
+    from catalogs._schema import chunk_grid
+
+    shape = (len(axes[0]), len(axes[1]))
+    size = shape[0] * shape[1]
+    g0, g1 = chunk_grid(shape, chunks)
+    if g0 * g1 > MAX_CHUNKS:
+        raise InputError(f"[sweep.chunks] {axes[0].name}={chunks[0]}, "
+                         f"{axes[1].name}={chunks[1]} make {g0} x {g1} = "
+                         f"{g0 * g1} chunks, more than the limit of {MAX_CHUNKS} chunks per "
+                         "sweep; use larger chunks")
+    raw = bytes_per_point(model, integration, direction) * size
+    if raw > MAX_STORE_BYTES:
+        raise InputError(f"the sweep would store {raw / 1e12:.3g} TB uncompressed "
+                         f"({size} points x {raw // size} bytes), more than the "
+                         f"limit of {MAX_STORE_BYTES / 1e12:.3g} TB ({MAX_STORE_BYTES} "
+                         "bytes) per sweep; use fewer points or fewer sample_periods, or "
+                         "split it into several sweeps")
+
+def _build_chunks(chunks: Any, axes: tuple[Axis, Axis], along: str | None
+                  ) -> tuple[int, int]:
+    names = [a.name for a in axes]
+    if chunks is None:
+        given: dict[str, Any] = {}
+    elif isinstance(chunks, Mapping):
+        check_keys("[sweep.chunks]", chunks, names)
+        given = dict(chunks)
+    elif isinstance(chunks, (list, tuple)) and len(chunks) == 2:
+        given = dict(zip(names, chunks, strict=True))
+    else:
+        raise InputError(f"chunks={chunks!r} is not a table; write [sweep.chunks] with "
+                         f"{names[0]} = N and {names[1]} = M")
+    out = []
+    for ax in axes:
+        n = len(ax)
+        full = ax.name == along
+        if ax.name not in given:
+            out.append(n if full else min(n, DEFAULT_CHUNK))
+            continue
+        c = given[ax.name]
+        if isinstance(c, bool) or not isinstance(c, int):
+            raise InputError(f"[sweep.chunks] {ax.name}={c!r} is not an integer; give points "
+                             "per chunk, e.g. 16")
+        if c < 1:
+            raise InputError(f"[sweep.chunks] {ax.name}={c!r} must be >= 1; give points per "
+                             "chunk, e.g. 16")
+        if c > n:
+            raise InputError(f"[sweep.chunks] {ax.name}={c!r} is larger than the axis "
+                             f"({n} points); use at most {n}")
+        if full and c != n:
+            raise InputError(f"[sweep.chunks] {ax.name}={c!r}: with initial = "
+                             f"'continuation' each chunk must hold whole {ax.name} rows "
+                             f"({n} points); set it to {n} or remove it")
+        out.append(c)
+    return out[0], out[1]
 
 
 def _models() -> tuple[str, ...]:
