@@ -36,7 +36,7 @@ _LAZY = {
     "plot_bifurcation": "._plots",
     "plot_lle_map": "._plots",
     "plot_period_map": "._plots",
-    "plot_point": "._plots",
+    "plot_point": "workers._point_plots",  # beside workers.PointResult, which it draws
     "plot_regime_map": "._plots",
     "plot_separation_map": "._plots",
     "SweepWriter": "._write",
@@ -47,6 +47,7 @@ _LAZY = {
     "write_chunk": "._write",
     "bytes_per_point": "._create",
     "plot_hysteresis": "._plots",
+    "select_direction": "._plots",
     "plot_jumps": "._plots",
     **dict.fromkeys(("coexistence", "continued_axis", "hysteresis_intervals", "jump_counts",
                      "jumps"), "._hysteresis"),
@@ -105,4 +106,5 @@ __all__ = [
     "plot_separation_map",
     "plot_bifurcation",
     "plot_point",
+    "select_direction",
 ]
