@@ -18,6 +18,7 @@ _LAZY = {
     "SweepSummary": ".run", "run_sweep": ".run",
     "Axis": "._axis", "SweepSpec": ".spec", "load_spec": ".spec", "parse_spec": ".spec",
     "submit": "._submit", "close_session": "._submit", "reclassify": "._reclassify",
+    "settings_from_text": "._settings_text",
 }
 
 
@@ -26,4 +27,4 @@ __getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals())
 
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "plan_chunks", "iter_chunks", "run_sweep",
            "Axis", "Chunk", "SweepSummary", "submit", "close_session",
-           "reclassify"]
+           "reclassify", "settings_from_text"]

@@ -122,6 +122,21 @@ def test_settings_reject_bad_values(values, match):
         split_settings(values)
 
 
+def test_split_settings_names_the_text_parser():
+    """workers.split_settings used to parse text; it now says where that went, and that
+    function gives the typed split."""
+    import pipeline
+    import workers
+
+    with pytest.raises(InputError, match="pipeline.settings_from_text"):
+        workers.split_settings({"steps_per_period": "64"})
+    params, integ, thr = pipeline.settings_from_text(
+        {"steps_per_period": "64", "lle": "off", "lle_sigmas": "2.5", "friction": "0.1"})
+    assert params == {"friction": "0.1"}
+    assert integ.steps_per_period == 64 and integ.lle is False and thr.lle_sigmas == 2.5
+    assert workers.split_settings({"steps_per_period": 64})[1].steps_per_period == 64
+
+
 def test_thresholds_are_frozen():
     with pytest.raises(AttributeError):
         Thresholds().lle_sigmas = 1.0
