@@ -113,14 +113,12 @@ class SweepSummary:
 #: into compiled code, so dask's background sampling only takes CPU from the cores the kernel
 #: runs on (with the client on the same cores): no statistical profiler (it samples every
 #: worker thread's stack every 10 ms, and sees one compiled frame), and the event-loop tick,
-#: memory and system monitors at 0.5-1 s instead of 20 / 100 / 500 ms. Measured on 2 cores:
-#: a warm idle cluster's client process 3 % -> 0.6 % of a core, each worker 2 % -> 0.4 %.
-#: The nanny starts workers with glibc's ``MALLOC_TRIM_THRESHOLD_`` set, which also fixes the
-#: mmap threshold at 128 KiB, so every chunk's large result arrays are fresh mmaps that fault
-#: in page by page: run_chunk took 2.7 % longer (6.02 s instead of 5.86 s for 16 chunks of 128
-#: reduced-period points). ``MALLOC_MMAP_THRESHOLD_`` at glibc's 32 MiB maximum takes them from
-#: the heap again (5.87 s); memory is still trimmed. The docker compose services get the same
-#: settings as environment variables.
+#: memory and system monitors at 0.5-1 s instead of 20 / 100 / 500 ms. The nanny starts
+#: workers with glibc's ``MALLOC_TRIM_THRESHOLD_`` set, which also fixes the mmap threshold at
+#: 128 KiB, so every chunk's large result arrays would be fresh mmaps that fault in page by
+#: page; ``MALLOC_MMAP_THRESHOLD_`` at glibc's 32 MiB maximum takes them from the heap again
+#: (memory is still trimmed). The docker compose services get the same settings as
+#: environment variables.
 CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "500ms",
