@@ -41,9 +41,11 @@ def _workers_point(omega: float, integration: workers.Integration = SETTINGS, **
                              integration=integration)
 
 
-@pytest.mark.parametrize("omega, separates", [(0.5, False), (2.2, True)],
+# bound: observed 4.0e-8 (no separation; h = T / 256 is 4.4x longer at Omega 0.5) and 1.1e-10
+# (separation) at 256 steps per period (2026-12-16)
+@pytest.mark.parametrize("omega, separates, bound", [(0.5, False, 2e-7), (2.2, True, 1e-9)],
                          ids=["no-separation", "separation"])
-def test_period1_poincare_matches_solve_ivp(omega, separates):
+def test_period1_poincare_matches_solve_ivp(omega, separates, bound):
     m, section = _naive_section(omega)
     assert naive.find_period(section[:, 0], 1e-8, 16) == 1  # truly period-1
     # the case does (not) lose tooth contact: check on a dense naive period
@@ -51,8 +53,7 @@ def test_period1_poincare_matches_solve_ivp(omega, separates):
     assert (dense["states"][:, 0].min() < 1.0) == separates
     r = _workers_point(omega)
     assert r.period == 1 and r.regime == "periodic"
-    # observed: 4e-8 (no separation), 2e-7 (separation) at 256 steps per period
-    np.testing.assert_allclose(r.poincare_dte, section[:, 0], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(r.poincare_dte, section[:, 0], rtol=0, atol=bound)
 
 
 def test_backside_contact_period1_matches_solve_ivp():
@@ -75,28 +76,31 @@ def test_backside_contact_period1_matches_solve_ivp():
         errors.append(np.max(np.abs(r.poincare_dte - section[:, 0])))
         assert r.backside_fraction == pytest.approx(np.mean(x < -1.0), abs=2 / 256)
         assert r.separation_fraction == pytest.approx(np.mean(np.abs(x) < 1.0), abs=2 / 256)
-        assert r.dte_rms == pytest.approx(np.std(x), rel=1e-4)
-    assert errors[0] < 2e-7  # observed 3.9e-8 at 256 steps per period
+        # observed 2.2e-8 (256 steps), 1.2e-10 (1024) relative (2026-12-16)
+        assert r.dte_rms == pytest.approx(np.std(x), rel=2e-7)
+    assert errors[0] < 2e-7  # observed 3.9e-8 at 256 steps per period (2026-12-16)
     assert errors[1] < 1e-9  # observed 1.0e-10 at 1024: fourth order across the kinks
 
 
-@pytest.mark.parametrize("omega, period, regime", [
-    (2.2, 1, "periodic"), (1.05, 2, "subharmonic"), (1.4, 0, "chaotic")])
-def test_period_agrees_with_solve_ivp(omega, period, regime):
+# bound: observed 1.1e-10 (period 1) and 6.4e-9 (period 2) at 256 steps per period (2026-12-16)
+@pytest.mark.parametrize("omega, period, regime, bound", [
+    (2.2, 1, "periodic", 1e-9), (1.05, 2, "subharmonic", 3e-8), (1.4, 0, "chaotic", None)])
+def test_period_agrees_with_solve_ivp(omega, period, regime, bound):
     m, section = _naive_section(omega)
     assert naive.find_period(section[:, 0], 1e-6, 16) == period
     r = _workers_point(omega)
     assert r.period == period
     assert r.regime == regime
     if period:
-        # observed: 2e-7 (period 1), 5e-7 (period 2)
-        np.testing.assert_allclose(r.poincare_dte, section[:, 0], rtol=0, atol=5e-6)
+        np.testing.assert_allclose(r.poincare_dte, section[:, 0], rtol=0, atol=bound)
     else:
         # chaos, established independently: naive Benettin LLE (tangent equation) > 0
         lle, _ = naive.lle(m, section[-1], TRANSIENT + SAMPLES - 1, 150)
         assert lle > 0.03  # observed 0.079
         assert r.lle > 0.0
-        assert r.lle == pytest.approx(lle, rel=0.3)  # observed 0.081 vs 0.079
+        # finite-time exponents of two different stretches of a chaotic orbit (64 periods
+        # here, 150 for naive): observed 0.100 vs 0.079 (2026-12-16), a thin margin
+        assert r.lle == pytest.approx(lle, rel=0.3)
 
 
 LLE_CASES = [
@@ -125,12 +129,12 @@ def test_stable_periodic_lle_is_minus_damping(extra, period):
     mu = np.linalg.eigvals(mono)
     assert abs(mu[0].imag) > 1e-3
     exact = math.log(np.max(np.abs(mu))) / (period * m.period)
-    assert exact == pytest.approx(-zeta, rel=1e-5)
+    assert exact == pytest.approx(-zeta, rel=5e-9)  # observed up to 7.8e-10 (2026-12-16)
     settings = workers.Integration(**KERNEL_ONLY, steps_per_period=256, transient_periods=TRANSIENT,
                                    sample_periods=1024, max_period=16)
     r = workers.run_point("sdof", {**KS, **extra}, integration=settings)
     assert r.period == period
-    assert r.lle == pytest.approx(-zeta, rel=0.02)
+    assert r.lle == pytest.approx(-zeta, rel=0.02)  # observed up to 3.8e-3 (2026-12-16)
 
 
 def test_rk4_convergence_order():
@@ -151,8 +155,8 @@ def test_rk4_convergence_order():
         r = workers.run_point("sdof", params, integration=settings)
         errors.append(np.max(np.abs(r.poincare_state - ref)))
     slope = np.polyfit(np.log(steps), np.log(errors), 1)[0]
-    assert -4.4 < slope < -3.6  # observed -4.09
-    assert errors[-1] < 1e-6
+    assert -4.4 < slope < -3.6  # observed -4.09 (2026-12-16)
+    assert errors[-1] < 1e-6  # observed 2.3e-7 at 128 steps per period (2026-12-16)
 
 
 def test_blowup_is_labelled_unbounded_and_neighbours_unaffected():
