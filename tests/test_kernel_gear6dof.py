@@ -48,7 +48,8 @@ def test_default_parameters_period1_matches_naive():
     r = workers.run_point("gear6dof", {"mesh_frequency": 0.9}, initial_state=y0,
                           integration=_settings(256, 300, lle=False))
     assert r.regime == "periodic" and r.period == 1
-    np.testing.assert_allclose(r.poincare_dte, dte, rtol=0, atol=1e-7)  # observed 2e-9
+    # observed 1.9e-9 (2026-12-16)
+    np.testing.assert_allclose(r.poincare_dte, dte, rtol=0, atol=1e-8)
 
 
 def test_default_parameters_lle_matches_floquet_multiplier():
@@ -59,7 +60,8 @@ def test_default_parameters_lle_matches_floquet_multiplier():
     assert exact < 0
     r = workers.run_point("gear6dof", {"mesh_frequency": 0.9},
                           integration=_settings(256, 300, samples=256))
-    assert r.lle == pytest.approx(exact, rel=0.05)  # observed -0.0118 exact
+    # observed -0.01216 vs exact -0.01181, rel 0.030 (2026-12-16)
+    assert r.lle == pytest.approx(exact, rel=0.05)
 
 
 def test_friction_with_moving_arms_matches_naive():
@@ -75,13 +77,15 @@ def test_friction_with_moving_arms_matches_naive():
                           integration=settings)
     r0 = workers.run_point("gear6dof", {**base, "friction": 0.0}, initial_state=y0,
                            integration=settings)
-    np.testing.assert_allclose(r.poincare_dte, naive.dte(m, section), rtol=0, atol=1e-5)
-    np.testing.assert_allclose(r.poincare_dte - r0.poincare_dte, effect, rtol=0.02)
+    # observed 4.0e-12 and 2.6e-9 relative (2026-12-16), near the reference's own accuracy
+    np.testing.assert_allclose(r.poincare_dte, naive.dte(m, section), rtol=0, atol=4e-11)
+    np.testing.assert_allclose(r.poincare_dte - r0.poincare_dte, effect, rtol=2e-8)
     for k in (0, 2):  # u1, u2: driven by the friction force only
         scale = np.max(np.abs(section[:, k]))
         assert scale > 1e-4
+        # observed 1.1e-9 (u1), 5.3e-11 (u2) of the scale (2026-12-16)
         np.testing.assert_allclose(r.poincare_state[:, k], section[:, k], rtol=0,
-                                   atol=0.03 * scale)
+                                   atol=1e-8 * scale)
 
 
 def test_stiff_supports_without_friction_reproduce_sdof():
@@ -98,8 +102,8 @@ def test_stiff_supports_without_friction_reproduce_sdof():
                                            "stiffness_form": "harmonic"},
                               integration=_settings(256, 300, lle=False))
         diffs.append(np.max(np.abs(r.poincare_dte - ref)))
-    assert diffs[1] < 3e-4  # observed 9e-5
-    assert 5 < diffs[0] / diffs[1] < 20  # ~ 1 / k_b (observed ~10)
+    assert diffs[1] < 3e-4  # observed 9.4e-5 (2026-12-16)
+    assert 5 < diffs[0] / diffs[1] < 20  # ~ 1 / k_b (observed 9.7)
 
 
 def test_linear_limit_matches_analytic_5dof_frequency_response():
@@ -114,7 +118,7 @@ def test_linear_limit_matches_analytic_5dof_frequency_response():
     out = naive.simulate(m12, _static_state(m12, 4.0), 200, dense=32, dense_from=190)
     x = naive.dte(m12, out["states"], (out["tau"] / m12.period) % 1.0)
     assert naive.line_amplitude(out["tau"], x, 1.2) == pytest.approx(
-        naive.frf_5dof(m12, [1.2], 0.05)[0], rel=1e-4)
+        naive.frf_5dof(m12, [1.2], 0.05)[0], rel=3e-6)  # observed 3.2e-7 (2026-12-16)
     expected = naive.frf_5dof(m, omegas, 0.05)
     assert expected.max() / expected.min() > 50  # spans resonances and anti-resonances
     chunk = workers.run_chunk("gear6dof", params, {"mesh_frequency": omegas},
@@ -124,7 +128,8 @@ def test_linear_limit_matches_analytic_5dof_frequency_response():
     first = chunk.line_order == 1.0
     assert np.all(first.sum(axis=1) == 1)
     amplitude = chunk.line_amplitude[first]
-    np.testing.assert_allclose(amplitude, expected, rtol=0.01)  # observed 1e-5
+    # observed 1.1e-5 at Omega 0.3 (h = T / 128 longest), <= 2.2e-6 elsewhere (2026-12-16)
+    np.testing.assert_allclose(amplitude, expected, rtol=5e-5)
 
 
 def test_fourier_form_converges_to_rectangular():
@@ -139,7 +144,7 @@ def test_fourier_form_converges_to_rectangular():
         r = workers.run_point("gear6dof", {**base, "stiffness_form": "fourier", "harmonics": h},
                               initial_state=y0, integration=settings)
         errors.append(np.max(np.abs(r.poincare_dte - rect_dte)))
-    # observed 5.2e-4, 2.3e-5, 1.7e-6
+    # observed 5.2e-4, 2.3e-5, 1.7e-6 (2026-12-16): the truncation of the series
     assert errors[0] > 3 * errors[1] > 9 * errors[2]
     assert errors[2] < 1e-5
 
@@ -152,7 +157,7 @@ def test_fourier_form_matches_naive_fourier():
     r = workers.run_point("gear6dof", params, initial_state=y0,
                           integration=_settings(256, 30, lle=False))
     np.testing.assert_allclose(r.poincare_dte, naive.dte(m, section), rtol=0,
-                               atol=1e-6)  # observed 2e-7
+                               atol=3e-8)  # observed 3.8e-9 (2026-12-16)
 
 
 @pytest.mark.parametrize("omega, period, regime", [(2.1, 2, "subharmonic"), (1.5, 0, "chaotic")])
@@ -167,8 +172,11 @@ def test_default_parameters_known_regimes(omega, period, regime):
     assert r.separation_fraction > 0.2
     assert r.regime == regime and r.period == period
     if period:
-        np.testing.assert_allclose(r.poincare_dte, dte, rtol=0, atol=1e-4)  # observed 7e-6
+        # observed 2.8e-10 (2026-12-16)
+        np.testing.assert_allclose(r.poincare_dte, dte, rtol=0, atol=3e-9)
     else:
         lle, _ = naive.lle(m, section[-1], 0, 150)
         assert lle > 0.01  # observed 0.030
-        assert r.lle == pytest.approx(lle, rel=0.5)  # observed 0.041 (64 sampled periods)
+        # finite-time exponents of two stretches of a chaotic orbit (64 periods here, 150 for
+        # naive): observed 0.031 vs 0.030 (2026-12-16), so the wide margin is for the statistics
+        assert r.lle == pytest.approx(lle, rel=0.5)
