@@ -43,39 +43,40 @@ def _errors(params: dict, steps: tuple[int, ...], transient: int, samples: int =
 
 def test_default_rectangular_converges_at_fourth_order():
     """Default gear6dof (friction 0.05, rectangular stiffness) at Omega = 0.9, period 1 without
-    separation: the error falls monotonically with a fitted order above 3 (observed 4.0:
-    5.2e-7, 3.1e-8, 1.9e-9, 1.1e-10; without splitting 4.1e-4, 3.5e-5, 2.6e-5, 5.1e-5)."""
+    separation: the error falls monotonically at fourth order (observed 5.2e-7, 3.1e-8, 1.9e-9,
+    1.1e-10, fitted order 4.05, 2026-12-16)."""
     steps = (64, 128, 256, 512)
     errors, results, reference = _errors({"mesh_frequency": 0.9}, steps, 300)
     assert naive.find_period(reference, 1e-7, 4) == 1
     assert all(r.regime == "periodic" and r.period == 1 for r in results)
     assert np.all(np.diff(errors) < 0)
     slope = np.polyfit(np.log(steps), np.log(errors), 1)[0]
-    assert slope < -3.0
-    assert errors[2] < 1e-6
+    assert slope < -3.6
+    assert errors[2] < 1e-8
 
 
 def test_second_pair_pitch_point_and_two_switches_in_one_step():
     """Pressure angle 14.5 deg: eps ~ 1.995 and xi_P ~ 1.035, so the pitch point is crossed by
     the second pair (s = xi_P - 1 ~ 0.035) and the contact-ratio change s = eps - 1 falls in the
-    last step of the period, together with the switch at s = 1 that ends it (observed error ratio
-    15.9 per halving of the step)."""
+    last step of the period, together with the switch at s = 1 that ends it (observed error ratios
+    15.9, 16.1 per halving of the step and 1.5e-9 at 256 steps, 2026-12-16)."""
     params = {"mesh_frequency": 0.9, "pressure_angle_deg": 14.5}
     m = naive.make_model("gear6dof", params)
     assert 0.0 < m.xi_p - 1.0 < m.eps - 1.0 and (m.eps - 1.0) * 64 > 63
     errors, _, _ = _errors(params, (64, 128, 256), 150)
     assert np.all(errors[:-1] / errors[1:] > 10.0)  # 4th order: 16; 1st order: 2
-    assert errors[-1] < 1e-7
+    assert errors[-1] < 1e-8
 
 
 def test_harmonic_form_with_exact_friction_converges_at_fourth_order():
     """The 'harmonic' form has a smooth stiffness but keeps the exact pitch-point friction and
-    the pair sharing of the friction terms, whose switches are split too (observed ratio 16)."""
+    the pair sharing of the friction terms, whose switches are split too (observed ratios 15.8,
+    16.0 and 1.2e-9 at 256 steps, 2026-12-16)."""
     params = {"mesh_frequency": 0.9, "stiffness_form": "harmonic",
               "stiffness_harmonics": (0.2,)}
     errors, _, _ = _errors(params, (64, 128, 256), 150)
     assert np.all(errors[:-1] / errors[1:] > 10.0)
-    assert errors[-1] < 1e-7
+    assert errors[-1] < 1e-8
 
 
 def _naive_piece_rows(m: naive.Model, phases: np.ndarray, mid: float) -> np.ndarray:
