@@ -115,11 +115,15 @@ def _logistic_log_growth(n: int, r: float = 4.0, x0: float = 0.1234) -> np.ndarr
 
 
 def test_lyapunov_estimate_of_the_logistic_map_is_log_two():
-    """The fully chaotic logistic map r = 4 has exponent ln 2 exactly (Ulam - von Neumann)."""
+    """The fully chaotic logistic map r = 4 has exponent ln 2 exactly (Ulam - von Neumann).
+    It is conjugate to the tent map, so the sum of log |f'| telescopes to n ln 2 plus two end
+    terms: the estimate's error falls like 1 / n, not 1 / sqrt(n)."""
     growth = _logistic_log_growth(200_000)[None]
     lle, err = lyapunov_estimate(growth, np.array([1.0]))
-    assert abs(lle[0] - math.log(2)) < 0.01  # observed 0.0006
-    assert 0 < err[0] < 0.01
+    # observed 1.8e-6 and 7.8e-6 (2026-12-16); up to 9.6e-6 and 1.1e-5 for other x0 in
+    # (0.1, 0.9)
+    assert abs(lle[0] - math.log(2)) < 1e-4
+    assert 0 < err[0] < 1e-4
 
 
 def test_lyapunov_estimate_of_a_linear_contraction_and_its_time_unit():

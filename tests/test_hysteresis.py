@@ -54,8 +54,10 @@ def test_sdof_resonance_coexistence_matches_scipy_continuation():
     assert ref_up_jump.size == 1 and ref_down_jump.size == 1  # one jump each way
     assert ref_coexist.sum() >= 3  # an interval several grid steps wide
     up, down = _ours(False), _ours(True)
-    np.testing.assert_allclose(up.dte_rms, up_ref, rtol=0, atol=2e-3)
-    np.testing.assert_allclose(down.dte_rms, down_ref, rtol=0, atol=2e-3)
+    # observed up to 1.4e-6 (up) and 2.8e-6 (down), largest next to the jumps where the
+    # transients are slowest (2026-12-16)
+    np.testing.assert_allclose(up.dte_rms, up_ref, rtol=0, atol=3e-5)
+    np.testing.assert_allclose(down.dte_rms, down_ref, rtol=0, atol=3e-5)
     coexist = coexisting(_stats(up), _stats(down), tolerance=0.02)
     np.testing.assert_array_equal(coexist, ref_coexist)
     jumps_up = branch_jumps(up.dte_rms, up.poincare_dte.mean(-1), 0.1)

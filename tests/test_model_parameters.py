@@ -134,8 +134,8 @@ def test_cli_point_json_against_naive(capsys):
     y = naive.poincare(m, naive.initial_state(m, 0.5, 0.0), 300, 1)[0]
     x = naive.simulate(m, y, 1, dense=256)["states"][:, 0]  # the periodic orbit, 256 / period
     assert out["regime"] == "periodic" and out["period"] == 1
-    assert out["lle"] == pytest.approx(-0.05, rel=0.05)
-    assert out["dte_rms"] == pytest.approx(np.std(x), rel=1e-4)
+    assert out["lle"] == pytest.approx(-0.05, rel=5e-3)  # observed 9.1e-4 (2026-12-16)
+    assert out["dte_rms"] == pytest.approx(np.std(x), rel=4e-7)  # observed 4.0e-8 (2026-12-16)
     assert out["separation_fraction"] == pytest.approx(np.mean(np.abs(x) < 1.0), abs=2 / 256)
     assert 0.2 < out["separation_fraction"] < 0.6
 

@@ -34,7 +34,9 @@ def test_slow_approach_to_period_one_is_labelled_periodic(support_stiffness, mes
     assert (r.regime, r.period, r.status) == ("periodic", 1, "ok")
     # scipy: the labelled state is on a period-1 orbit, and that orbit attracts
     closure, multiplier = _naive_orbit_check(params, r.final_state, 1)
-    assert closure < 1e-5 and multiplier < 1.0  # observed ~1e-7 and 0.99
+    # observed closures 3.2e-8 and 2.2e-7 (the labelled state still spirals in, multipliers
+    # 0.983 and 0.984: a wider margin than the integration error alone needs), 2026-12-16
+    assert closure < 2e-6 and multiplier < 1.0
 
 
 def test_transient_chaos_that_collapses_onto_an_orbit_is_labelled_by_the_orbit():
@@ -47,7 +49,7 @@ def test_transient_chaos_that_collapses_onto_an_orbit_is_labelled_by_the_orbit()
     assert (r.regime, r.period, r.status) == ("subharmonic", 3, "ok")
     assert r.lle < 0
     closure, multiplier = _naive_orbit_check(params, r.final_state, 3)
-    assert closure < 1e-5 and multiplier < 1.0
+    assert closure < 1e-5 and multiplier < 1.0  # observed 2.6e-6 and 0.81 (2026-12-16)
 
 
 def test_pooled_windows_give_the_lle_of_one_long_window():
