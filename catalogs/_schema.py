@@ -21,9 +21,9 @@ A store is a zarr (v3) directory whose root group carries ``gearatlas_store`` an
   ``threshold_<name>``, ``continuation``, ``spec_text``, ``spec_fingerprint``,
   ``gearatlas_version`` and ``created`` (UTC, ISO 8601).
 
-Fill values (what a point that is not computed yet reads as): NaN for floats, -1 for the
-integer variables (``regime`` = ``REGIME_NOT_COMPUTED``, ``status`` = ``STATUS_NOT_COMPUTED``,
-``period``, ``transient_periods_used``). The fill is the zarr array ``fill_value`` only; no
+Fill values (what a point that is not computed yet reads as): NaN for floats, -1
+(``catalogs.NOT_COMPUTED``) for the integer variables (``regime``, ``status``, ``period``,
+``transient_periods_used``). The fill is the zarr array ``fill_value`` only; no
 ``_FillValue``/``missing_value`` attribute is written, so xarray's default CF decoding (which for
 zarr v3 does not use the zarr ``fill_value`` as a mask) leaves the integer variables as int8 /
 int16 / int32 codes with -1 where not computed. ``regime`` and ``status`` carry CF
@@ -38,12 +38,11 @@ from dataclasses import dataclass
 import numpy as np
 
 import workers
-from workers.codes import NOT_COMPUTED as NOT_COMPUTED_CODE
+from workers.codes import NOT_COMPUTED  # the integer fill of every integer variable
 
 SCHEMA_VERSION = 1
 STORE_MARKER = "gearatlas_store"  # root group attribute that makes a zarr store a gearatlas store
-#: integer fill of every integer variable: the code of a point not computed yet (workers.codes)
-NOT_COMPUTED = NOT_COMPUTED_CODE
+#: the label of NOT_COMPUTED (a point not computed yet) in the regime and status counts
 NOT_COMPUTED_LABEL = "not_computed"
 CHUNK_DIMS = ("chunk_row", "chunk_col")
 DONE_VARIABLE = "chunk_done"

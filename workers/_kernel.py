@@ -227,8 +227,9 @@ def _hermite_root(level, x0, d0, x1, d1):
 @njit(**NJIT_FLAGS)
 def _crossing_step(model_id, y, ys, table, rm, r0, r1, r2, r3, pp, h, work):
     """Redo a step of length ``h`` from ``ys`` (into ``y``) in which the DTE crossed a backlash
-    boundary ``X = +-1``, where the backlash force's slope jumps (a step straddling the kink
-    converges only at second-third order).
+    boundary ``X = +-1``, where the backlash force's slope jumps (a plain RK4 step straddling
+    the kink converges erratically, at about second order: tests/test_backlash_crossings.py
+    measures a fitted 2.3, 1.5-3.4 per halving, against above 3.9 with this refinement).
 
     The crossing is located on the cubic Hermite interpolant of X (values and derivatives at
     the ends of the trial step) and the step is taken as an RK4 substep to it and one from it;

@@ -12,7 +12,8 @@ Three parts:
   that contain a switch of the exact piecewise coefficients (the contact-ratio change at
   ``s = eps - 1`` and at ``s = 0``, the pitch point): such a step is integrated as RK4 substeps
   that end at the switch, each with the coefficients of its own side, so that RK4 keeps its
-  order (a step straddling a jump converges only at first order).
+  order (a step straddling a jump makes an O(h) error that depends on where the switch falls
+  in it: erratic, first order at worst; tests/test_switch_splitting.py measures 4 with it).
 * :func:`_gear_rhs` and :func:`_sdof_rhs`, the dimensionless right-hand sides (numba; compiled
   once each and inlined by LLVM into the RK4 step, which is cheaper to compile than numba's
   IR inlining and as fast).

@@ -57,5 +57,6 @@ STATUS = {int(s): s.name.lower() for s in Status}
 #: Code of each regime and status name.
 REGIME_CODES = {name: code for code, name in enumerate(REGIMES)}
 STATUS_CODES = {name: code for code, name in STATUS.items()}
+#: the 0.1.0 names of NOT_COMPUTED, kept for existing scripts (one value, not three)
 REGIME_NOT_COMPUTED = NOT_COMPUTED
 STATUS_NOT_COMPUTED = NOT_COMPUTED
