@@ -110,6 +110,22 @@ def test_convergence_table(tmp_path):
             assert c["wrong"] == c["points"] - sum(c["confusion"][i][i] for i in range(5))
 
 
+def test_convergence_candidate(tmp_path):
+    _run("convergence.py", tmp_path, "--grids", "3", "--candidate",
+         "X:steps_per_period=32,chaos_min_periods=300,marginal_sigmas=3")
+    doc = json.loads((tmp_path / "convergence.json").read_text(encoding="utf-8"))
+    fig = doc["figures"]
+    assert fig["candidates"] == {"X": {"steps_per_period": 32, "chaos_min_periods": 300,
+                                       "marginal_sigmas": 3.0}}
+    (g,) = fig["grids"]
+    assert g["label"] == "sdof"
+    c = g["candidates"]["X"]
+    assert sum(map(sum, c["confusion"])) == c["points"] and c["cost_ratio_median"] > 0
+    # against the reference at the candidate's own step as well
+    assert set(g["own_step"]) == {"defaults", "X"}
+    assert "Candidate X against the reference" in (tmp_path / "convergence.md").read_text()
+
+
 def test_hysteresis_table(tmp_path):
     _run("hysteresis.py", tmp_path)
     md, doc = _doc(tmp_path, "hysteresis")
