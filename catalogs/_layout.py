@@ -10,9 +10,9 @@ a local directory, see :func:`local_path`. The layout itself is :mod:`catalogs._
 from __future__ import annotations
 
 import asyncio
-import concurrent.futures
 import importlib.metadata
 import os
+import threading
 from collections.abc import Coroutine
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -52,20 +52,34 @@ class StoreRef:
     local: str | None
 
 
+_io_loop: tuple[int, asyncio.AbstractEventLoop] | None = None
+_io_lock = threading.Lock()
+
+
+def _loop() -> asyncio.AbstractEventLoop:
+    """This process's event loop for the store's async calls, running in a daemon thread
+    (made on first use, and again in a forked child, where the thread did not survive)."""
+    global _io_loop
+    with _io_lock:
+        if _io_loop is None or _io_loop[0] != os.getpid():
+            loop = asyncio.new_event_loop()
+            threading.Thread(target=loop.run_forever, name="gearatlas-store-io",
+                             daemon=True).start()
+            _io_loop = (os.getpid(), loop)
+        return _io_loop[1]
+
+
 def run(coro: Coroutine[Any, Any, T]) -> T:
     """Run ``coro`` (zarr's async store or array calls) to completion from synchronous code.
 
-    zarr has no public synchronous runner for its async API, so this is :func:`asyncio.run`,
-    in a helper thread when the calling thread already runs an event loop (a notebook). Used
-    for what zarr's synchronous API has no call for: listing a store's keys, and many chunk
-    reads or writes at once. (A store whose client is tied to one event loop would need it
-    to be zarr's; the local, memory and ``file://`` stores are not.)"""
-    try:
-        asyncio.get_running_loop()
-    except RuntimeError:
-        return asyncio.run(coro)
-    with concurrent.futures.ThreadPoolExecutor(1) as pool:
-        return pool.submit(asyncio.run, coro).result()
+    zarr has no public synchronous runner for its async API, so this runs the coroutine on one
+    long-lived event loop of this process, in its own thread (so it works where the calling
+    thread already runs a loop, in a notebook): a new loop per call (:func:`asyncio.run`) would
+    cost a loop and a thread pool per chunk written. Used for what zarr's synchronous API has
+    no call for: listing a store's keys, and many chunk reads or writes at once. (A store whose
+    client is tied to zarr's own loop would need that loop; the local, memory and ``file://``
+    stores are not.)"""
+    return asyncio.run_coroutine_threadsafe(coro, _loop()).result()
 
 
 def store_ref(store) -> StoreRef:
