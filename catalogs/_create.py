@@ -51,22 +51,8 @@ def _check_axes(model: str, axes: dict, spacing: dict, chunks) -> tuple[dict, tu
         if name not in scalars:
             raise InputError(f"axis {name!r} is not a scalar parameter of model {model!r}; use "
                              f"one of {', '.join(scalars)}")
-        v = np.asarray(values, dtype=float)
-        if v.ndim != 1 or v.size == 0 or not np.all(np.isfinite(v)):
-            raise InputError(f"axis {name!r} values {values!r} must be a non-empty 1-D array of "
-                             "finite numbers")
-        d = np.diff(v)
-        if v.size > 1 and not (np.all(d > 0) or np.all(d < 0)):
-            raise InputError(f"axis {name!r} values must be strictly increasing or decreasing "
-                             "(sorted, no repeats) so that .sel(method='nearest') works; sort "
-                             "the list")
         sp = spacing.get(name) if isinstance(spacing, dict) else None
-        if sp not in S.SPACINGS:
-            raise InputError(f"spacing of axis {name!r} = {sp!r} is not one of "
-                             f"{', '.join(S.SPACINGS)}")
-        if sp == "log" and not np.all(v > 0):
-            raise InputError(f"axis {name!r} has log spacing but values <= 0; use linear spacing")
-        out[name] = v
+        out[name] = S.check_axis_values(name, values, sp)  # the one rule, shared with the spec
     try:
         c = tuple(int(x) for x in chunks)
         ok = len(c) == 2 and all(x >= 1 for x in c) and all(

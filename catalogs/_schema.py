@@ -32,7 +32,9 @@ int16 / int32 codes with -1 where not computed. ``regime`` and ``status`` carry 
 
 from __future__ import annotations
 
+import math
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -347,6 +349,70 @@ def check_name(name: str) -> str:
             f"sweep name={name!r} is not a valid sweep name; use letters, digits, '_', '-' or "
             "'.', not starting with '.' or '-' (e.g. 'demo')")
     return name
+
+
+#: Axis values shown whole in a message up to this many; beyond, where the order breaks.
+_SHOWN_VALUES = 20
+
+
+def _is_real(value) -> bool:
+    return (isinstance(value, (int, float, np.integer, np.floating))
+            and not isinstance(value, (bool, np.bool_)))
+
+
+def check_axis_values(name: str, values, spacing: str) -> np.ndarray:
+    """The rule of a grid axis's values, its one home (``pipeline.Axis`` and
+    :func:`catalogs.create_sweep` ask it): ``spacing`` one of :data:`SPACINGS`; the values a
+    non-empty, 1-D sequence of finite real numbers, strictly increasing or strictly decreasing
+    (so that ``.sel(method='nearest')`` works on the stored coordinate), and positive with
+    'log' spacing. Returns them as a float64 array; InputError (one line) naming the axis, the
+    value and the fix otherwise."""
+    if spacing not in SPACINGS:
+        raise workers.InputError(
+            f"spacing of axis {name!r} = {spacing!r} is not one of {', '.join(SPACINGS)}; use "
+            "'linear' or 'log' for a range, 'list' for values given one by one")
+    if isinstance(values, np.ndarray):
+        if values.ndim != 1:
+            raise workers.InputError(
+                f"axis {name!r} values have shape {values.shape}, not one dimension; give one "
+                "value per grid line (a 1-D array or a list)")
+        given = None
+        if values.dtype.kind not in "iuf":
+            given = values.tolist()  # checked one by one below, for the message
+    elif isinstance(values, (str, bytes, Mapping)) or not hasattr(values, "__iter__"):
+        raise workers.InputError(f"axis {name!r} values={values!r} is not a list of numbers; "
+                                 "give a list such as [0.5, 1.0, 1.5]")
+    else:
+        given = list(values)
+    if given is not None:
+        for v in given:
+            if not _is_real(v) or not math.isfinite(v):
+                raise workers.InputError(f"axis {name!r}: value {v!r} is not a finite number; "
+                                         "give finite real numbers")
+    arr = np.asarray(values if given is None else given, dtype=float)
+    if arr.size == 0:
+        raise workers.InputError(f"axis {name!r} is empty; give at least one value")
+    if given is None and not np.all(np.isfinite(arr)):
+        bad = arr[~np.isfinite(arr)][0].item()
+        raise workers.InputError(f"axis {name!r}: value {bad!r} is not a finite number; give "
+                                 "finite real numbers")
+    steps = np.diff(arr)
+    if arr.size > 1 and not (np.all(steps > 0) or np.all(steps < 0)):
+        if arr.size <= _SHOWN_VALUES:
+            shown = f"got {given if given is not None else arr.tolist()!r}"
+        else:
+            first = np.sign(steps[0])  # the direction the first step sets; 0: a repeat
+            k = 0 if first == 0 else int(np.flatnonzero(np.sign(steps) != first)[0])
+            shown = (f"got {arr.size} values, value {k + 1} = {arr[k + 1].item()!r} after "
+                     f"{arr[k].item()!r}")
+        raise workers.InputError(
+            f"axis {name!r} values must be strictly increasing or strictly decreasing (no "
+            f"repeats) so that .sel(method='nearest') works ({shown}); sort them")
+    if spacing == "log" and not np.all(arr > 0):
+        raise workers.InputError(
+            f"axis {name!r}: spacing='log' needs positive values, got {arr.min().item()!r}; use "
+            "positive values or linear spacing")
+    return arr
 
 
 # ---- the chunk geometry: the one definition, used by the planner, the writer and the readers.

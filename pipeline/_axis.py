@@ -1,5 +1,7 @@
 """One grid axis of a sweep (:class:`Axis`): a parameter name and its values, from a TOML table
-``{start, stop, num, spacing}``, ``{values = [...]}`` or a plain list, checked once here."""
+``{start, stop, num, spacing}``, ``{values = [...]}`` or a plain list. The table's own rules
+(its keys, start/stop/num, the size limit) are checked here; the rule of the values themselves
+is the store's (:func:`catalogs._schema.check_axis_values`), asked once per axis."""
 
 from __future__ import annotations
 
@@ -10,13 +12,16 @@ from typing import Any
 
 import numpy as np
 
+from catalogs._schema import SPACINGS as STORED_SPACINGS
+from catalogs._schema import check_axis_values
 from workers import InputError
 
 from ._toml import check_keys
 
 __all__ = ["Axis", "AXIS_KEYS", "SPACINGS", "MAX_AXIS_POINTS"]
 
-SPACINGS = ("linear", "log")
+#: The spacings of a ``{start, stop, num}`` range: the store's, less 'list' (explicit values).
+SPACINGS = tuple(s for s in STORED_SPACINGS if s != "list")
 #: The keys of one axis table of ``[sweep.axes]``: key -> (default, rule and meaning).
 AXIS_KEYS: dict[str, tuple[str, str]] = {
     "start": ("required with stop, num", "first value, a finite number"),
@@ -58,26 +63,12 @@ class Axis:
     spacing: str = "list"
 
     def __post_init__(self):
-        if self.spacing not in SPACINGS + ("list",):
-            raise InputError(f"axis {self.name!r}: spacing={self.spacing!r} is not allowed; use "
-                             "'linear', 'log' or give values = [...]")
-        if len(self.values) > MAX_AXIS_POINTS:
+        if len(self.values) > MAX_AXIS_POINTS:  # before any array is built
             raise InputError(f"axis {self.name!r} has {len(self.values)} values, more than the "
                              f"limit of {MAX_AXIS_POINTS} points per axis; use fewer points or "
                              "split the range into several sweeps")
-        vals = tuple(self.values)
-        if not vals:
-            raise InputError(f"axis {self.name!r} is empty; give num >= 1 or at least one value")
-        for v in vals:
-            if not _is_number(v) or not math.isfinite(v):
-                raise InputError(f"axis {self.name!r}: value {v!r} is not a finite number; give "
-                                 "finite real numbers")
-        arr = np.asarray(vals, dtype=float)
-        steps = np.diff(arr)
-        if arr.size > 1 and not (np.all(steps > 0) or np.all(steps < 0)):
-            raise InputError(f"axis {self.name!r}: values {list(vals)!r} must be strictly "
-                             "increasing or strictly decreasing (no repeats); sort them")
-        object.__setattr__(self, "values", tuple(float(v) for v in arr))
+        arr = check_axis_values(self.name, self.values, self.spacing)  # the store's rule
+        object.__setattr__(self, "values", tuple(arr.tolist()))
 
     @property
     def array(self) -> np.ndarray:
@@ -108,11 +99,7 @@ class Axis:
                 raise InputError(f"{where}: values={values!r} is not a list; write values = "
                                  "[0.5, 1.0, 1.5]")
             values = values.tolist() if isinstance(values, np.ndarray) else list(values)
-            ax = cls(name, tuple(values), table.get("spacing", "list"))
-            if ax.spacing == "log" and min(ax.values) <= 0:
-                raise InputError(f"{where}: spacing='log' needs positive values, got "
-                                 f"{min(ax.values)!r}; use positive values or drop spacing")
-            return ax
+            return cls(name, tuple(values), table.get("spacing", "list"))
         check_keys(where, table, _RANGE_KEYS + ("values",))
         missing = [k for k in ("start", "stop", "num") if k not in table]
         if missing:

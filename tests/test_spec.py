@@ -170,6 +170,38 @@ def test_spec_object_errors(tmp_path, kwargs, match):
     assert not (tmp_path / "s.zarr").exists()
 
 
+@pytest.mark.parametrize("values, spacing, match", [
+    ([0.3, 0.1, 0.2], "list", r"axis 'load' values must be strictly increasing or strictly "
+                              r"decreasing \(no repeats\) .*\(got \[0.3, 0.1, 0.2\]\); sort"),
+    (list(np.linspace(0.1, 0.5, 30)) + [0.45], "list",
+     r"\(got 31 values, value 30 = 0.45 after 0.5\)"),
+    ([0.2, 0.2], "list", r"\(got \[0.2, 0.2\]\)"),
+    ([-0.1, 0.2], "log", r"axis 'load': spacing='log' needs positive values, got -0.1"),
+    ([0.1, float("nan")], "list", r"axis 'load': value nan is not a finite number"),
+    ([], "list", r"axis 'load' is empty; give at least one value"),
+    ([0.1, 0.2], "cubic", r"spacing of axis 'load' = 'cubic' is not one of linear, log, list"),
+])
+def test_an_axis_is_refused_alike_by_the_spec_and_the_store(tmp_path, values, spacing, match):
+    # One rule (catalogs._schema.check_axis_values): the same bad axis gets the same one-line
+    # message from the spec (at the edge) and from a direct catalogs.create_sweep.
+    import catalogs
+
+    with pytest.raises(InputError, match=match) as by_spec:
+        SweepSpec(name="s", model="sdof", store=tmp_path / "s.zarr",
+                  axes={"load": {"values": values, "spacing": spacing},
+                        "mesh_frequency": [1.0, 1.5]})
+    with pytest.raises(InputError) as by_store:
+        catalogs.create_sweep(
+            tmp_path / "s.zarr", "s", axes={"load": np.array(values, dtype=float),
+                                            "mesh_frequency": np.array([1.0, 1.5])},
+            spacing={"load": spacing, "mesh_frequency": "list"}, chunks=(1, 1), model="sdof",
+            params={}, integration=Integration(), thresholds=Thresholds(), continuation=False,
+            spec_text="", fingerprint="fp")
+    assert str(by_store.value) == str(by_spec.value)
+    assert "\n" not in str(by_spec.value)
+    assert not (tmp_path / "s.zarr").exists()
+
+
 def test_geometry_combinations_are_validated(tmp_path):
     # Every value is valid along the first row and column of the grid (8 teeth; 18 degrees),
     # but 60 teeth at 16 degrees give a contact ratio outside (1, 2): only the grid check sees it.
