@@ -21,7 +21,16 @@ import workers
 from workers import InputError
 
 from . import _schema as S
-from ._layout import _group, _list_dir, local_path, package_version, run, store_ref
+from ._layout import (
+    _group,
+    _list_dir,
+    check_store_path,
+    ensure_store_parent,
+    local_path,
+    package_version,
+    run,
+    store_ref,
+)
 from ._lazy import LazyModule
 from ._locks import store_lock
 
@@ -153,11 +162,10 @@ def _template(name, axes, spacing, chunks, model, params, integration, threshold
 
 
 def _ensure_root(path: str) -> None:
-    """Create the root group of a new store at the local directory ``path`` (its parent
-    exists: :func:`create_sweep` checked); refuse a directory that holds something else."""
+    """Create the root group of a new store at the local directory ``path`` (a directory or
+    missing, with its parent: :func:`create_sweep` checked); refuse a directory that holds
+    something else."""
     if os.path.exists(path):
-        if not os.path.isdir(path):
-            raise InputError(f"store {path!r} is a file; give a directory path for the store")
         ref = store_ref(path)
         root = _group(ref)
         if root is None and run(_list_dir(ref.store, "")):
@@ -187,13 +195,14 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
                  integration: workers.Integration, thresholds: workers.Thresholds,
                  continuation: bool, spec_text: str, fingerprint: str,
                  overwrite: bool = False, continuation_axis: str | None = None,
-                 direction: str | None = None) -> None:
+                 direction: str | None = None, make_parents: bool = False) -> None:
     """Create sweep ``name`` in ``store``: its group, fill values and metadata, nothing computed.
 
     Parameters
     ----------
     store : str, path or zarr.storage.LocalStore
-        Store directory; created (with its root group) when missing. Its parent must exist.
+        Store directory; created (with its root group) when missing. Its parent must exist
+        unless ``make_parents``. The path's rule is :func:`catalogs._layout.check_store_path`.
     name : str
         Sweep name, the group name.
     axes : dict of str to 1-D array
@@ -218,6 +227,9 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
         A continuation sweep's direction when the spec gives one: the sweep then stores the
         ``jump`` flags, and with 'both' every variable has a ``direction`` dim (up, down)
         after the grid dims, and ``coexistence`` is stored.
+    make_parents : bool
+        Create the store's missing parent directories (as ``run_sweep`` does for a spec's
+        store); by default a missing parent is refused.
 
     Raises
     ------
@@ -231,6 +243,7 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
     stay and :func:`completed_chunks` reports them.
     """
     path = local_path(store)
+    check_store_path(path)
     S.check_new_name(name)
     if model not in workers.MODELS:
         raise InputError(f"model={model!r} is not a model; use one of {', '.join(workers.MODELS)}")
@@ -248,9 +261,7 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
     ds, encoding = _template(name, axes, spacing, chunks, model, resolved, integration,
                              thresholds, continuation, spec_text, fingerprint,
                              continuation_axis, direction)
-    if not os.path.exists(path) and not os.path.isdir(os.path.dirname(os.path.abspath(path))):
-        raise InputError(f"store {path!r}: its parent directory does not exist; create it "
-                         "first or give another store path")
+    ensure_store_parent(path, make_parents=make_parents)  # every argument checked: now write
     _ensure_root(path)
     with store_lock(path):
         group_dir = os.path.join(path, name)

@@ -26,7 +26,8 @@ from workers import InputError
 
 from . import _schema as S
 
-__all__ = ["StoreRef", "store_ref", "open_store", "check_store", "local_path", "sweep_groups",
+__all__ = ["StoreRef", "store_ref", "open_store", "check_store", "local_path", "check_store_path",
+           "ensure_store_parent", "sweep_groups",
            "sweep_names", "sweep_group", "sweep_group_attrs", "check_schema", "checked_sweep",
            "stored_chunks", "done_grid", "run"]
 
@@ -113,6 +114,44 @@ def local_path(store) -> str:
                          f"{hint}; reading (open_sweep, list_sweeps, inspect) works from any "
                          "zarr store or URL")
     return ref.local
+
+
+def check_store_path(store) -> str:
+    """The rule of a local path to write a sweep's store at, new or existing: its one home
+    (the spec checks it at the edge, before any work; :func:`catalogs.create_sweep` on entry).
+
+    A non-empty path (str or os.PathLike) that is not an existing non-directory, whose nearest
+    existing ancestor is a writable directory (so the missing directories can be made: see
+    :func:`ensure_store_parent`). Returns the absolute path; InputError (one line) otherwise.
+    """
+    if not isinstance(store, (str, os.PathLike)) or str(store).strip() == "":
+        raise InputError(f"store={store!r} is not a path; give a directory path such as "
+                         "'atlas.zarr'")
+    path = os.path.abspath(os.fspath(store))
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise InputError(f"store={os.fspath(store)!r} exists and is not a directory; give a new "
+                         "path or an existing zarr store")
+    probe = path
+    while not os.path.exists(probe):
+        probe = os.path.dirname(probe)
+    if not os.path.isdir(probe) or not os.access(probe, os.W_OK | os.X_OK):
+        raise InputError(f"store={os.fspath(store)!r} is not writable (no write permission on "
+                         f"{probe!r}); choose a writable location with --store")
+    return path
+
+
+def ensure_store_parent(path: str, *, make_parents: bool) -> None:
+    """Make sure the parent directory of the store at local ``path`` exists (where the store
+    and its lock files go): created with its missing ancestors when ``make_parents``, otherwise
+    a missing one is refused (InputError)."""
+    parent = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(parent):
+        return
+    if make_parents:
+        os.makedirs(parent, exist_ok=True)
+        return
+    raise InputError(f"store {path!r}: its parent directory does not exist; create it first "
+                     "(or pass make_parents=True) or give another store path")
 
 
 def _group(ref: StoreRef, path: str = "") -> zarr.Group | None:

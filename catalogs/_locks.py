@@ -17,7 +17,7 @@ from datetime import UTC, datetime
 from workers import InputError
 
 from . import _schema as S
-from ._layout import local_path
+from ._layout import ensure_store_parent, local_path
 
 __all__ = ["sweep_lock", "store_lock"]
 
@@ -120,7 +120,7 @@ def _release(lockfile: str, token: str) -> None:
 
 
 @contextlib.contextmanager
-def sweep_lock(store, name: str):
+def sweep_lock(store, name: str, *, make_parents: bool = False):
     """Hold the exclusive write lock of sweep ``name`` in ``store``.
 
     The lock is the file ``STORE.NAME.lock`` next to the store, created with
@@ -131,10 +131,13 @@ def sweep_lock(store, name: str):
     Parameters
     ----------
     store : str, path or zarr.storage.LocalStore
-        The store directory (it need not exist yet; its parent must). Other stores cannot be
-        locked (InputError naming what works).
+        The store directory (it need not exist yet; its parent must, unless
+        ``make_parents``). Other stores cannot be locked (InputError naming what works).
     name : str
         The sweep name.
+    make_parents : bool
+        Create the store's missing parent directories first (where the lock file goes), as
+        :func:`catalogs.create_sweep` does with ``make_parents``.
 
     Raises
     ------
@@ -148,6 +151,8 @@ def sweep_lock(store, name: str):
     """
     path = local_path(store)
     S.check_name(name)
+    if make_parents:
+        ensure_store_parent(path, make_parents=True)
     lockfile = _lock_path(path, name)
 
     def describe(holder):

@@ -250,8 +250,8 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
         client = _connect(scheduler)
     cluster = None
     try:
-        os.makedirs(os.path.dirname(spec.store), exist_ok=True)  # validated writable by the spec
-        with catalogs.sweep_lock(spec.store, spec.name):
+        # the store's parent directories are made by catalogs (the path was checked by the spec)
+        with catalogs.sweep_lock(spec.store, spec.name, make_parents=True):
             with _store_errors(spec):  # creation, check and repair of the store
                 catalogs.create_sweep(
                     spec.store, spec.name, axes={a.name: a.array for a in spec.axes},
@@ -259,7 +259,8 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
                     model=spec.model, params=spec.resolved_params, integration=spec.integration,
                     thresholds=spec.thresholds, continuation=spec.continuation,
                     spec_text=spec.text, fingerprint=spec.fingerprint, overwrite=overwrite,
-                    continuation_axis=spec.continuation_axis, direction=spec.direction)
+                    continuation_axis=spec.continuation_axis, direction=spec.direction,
+                    make_parents=True)
                 done = catalogs.done_chunks(spec.store, spec.name)  # chunk grid, not points
                 repaired = 0
                 if verify:

@@ -115,23 +115,6 @@ MAX_CHUNKS = 1_000_000
 MAX_STORE_BYTES = 2**40
 
 
-def _check_store(store: Any) -> str:
-    if not isinstance(store, (str, os.PathLike)) or str(store).strip() == "":
-        raise InputError(f"store={store!r} is not a path; give a directory path such as "
-                         "'atlas.zarr'")
-    path = Path(os.path.abspath(os.fspath(store)))
-    if path.exists() and not path.is_dir():
-        raise InputError(f"store={os.fspath(store)!r} exists and is not a directory; give a new "
-                         "path or an existing zarr store")
-    probe = path
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
-        raise InputError(f"store={os.fspath(store)!r} is not writable (no write permission on "
-                         f"{str(probe)!r}); choose a writable location with --store")
-    return str(path)
-
-
 def _sweep_settings(integration: Any, thresholds: Any) -> tuple[Integration, Thresholds]:
     """Integration and Thresholds from dataclasses or one mixed dict of their fields."""
     values: dict[str, Any] = {}
@@ -343,7 +326,8 @@ def _typed_fields(name: Any, axes: Any, model: Any, params: Any, integration: An
     """The fields of a :class:`SweepSpec` from what it is given (TOML tables, mappings or typed
     values): every conversion and every rule of a spec, once, in the order its errors are
     reported; ``text`` and ``fingerprint`` are derived from these afterwards."""
-    from catalogs._schema import check_new_name  # the one rule, shared with the store
+    from catalogs._layout import check_store_path  # the store's rules, asked here, at the edge
+    from catalogs._schema import check_new_name
 
     check_new_name(name)
     if not isinstance(model, str) or model not in _models():
@@ -408,7 +392,7 @@ def _typed_fields(name: Any, axes: Any, model: Any, params: Any, integration: An
     _check_values(axes, resolved)  # (seconds for 1e5-point axes)
     return dict(name=name, axes=axes, model=model, params={k: resolved[k] for k in given},
                 integration=integ, thresholds=thr, chunks=chunks, initial=initial,
-                store=_check_store(store), direction=direction,
+                store=check_store_path(store), direction=direction,
                 continuation_axis=continuation_axis,
                 resolved_params=resolved.without(a.name for a in axes))
 

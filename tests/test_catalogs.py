@@ -526,6 +526,38 @@ def test_create_into_a_non_store_directory_is_refused(tmp_path):
         _create(str(tmp_path / "busy"))
 
 
+def test_create_makes_missing_parents_only_when_asked(tmp_path):
+    nested = tmp_path / "a" / "b" / "atlas.zarr"
+    with pytest.raises(InputError, match=r"its parent directory does not exist; create it "
+                                         r"first \(or pass make_parents=True\)"):
+        _create(str(nested))
+    assert not (tmp_path / "a").exists()  # refused: nothing made
+    with catalogs.sweep_lock(str(nested), "rt", make_parents=True):
+        _create(str(nested), make_parents=True)
+    assert sorted(os.listdir(tmp_path / "a" / "b")) == ["atlas.zarr"]  # and the lock released
+    ds = xr.open_zarr(str(nested), group="rt")  # a plain xarray open: a complete store
+    np.testing.assert_array_equal(ds["load"].values, AXES["load"])
+    assert ds.attrs["spec_fingerprint"] == "fp-1" and int(ds["regime"].max()) == -1
+    assert [s["name"] for s in catalogs.list_sweeps(str(nested))] == ["rt"]
+
+
+def test_create_refuses_a_store_path_as_the_spec_does(tmp_path):
+    # One rule (catalogs._layout.check_store_path): a file where the store would go.
+    from pipeline import SweepSpec
+
+    (tmp_path / "afile").write_text("x")
+    for store, match in ((tmp_path / "afile", r"'.*afile' exists and is not a directory"),
+                         (tmp_path / "afile" / "x.zarr", r"'.*x.zarr' is not writable \(no write "
+                                                         r"permission on '.*afile'\)")):
+        with pytest.raises(InputError, match=match) as by_spec:
+            SweepSpec(name="rt", model=MODEL, store=store,
+                      axes={"load": [0.1, 0.2], "mesh_frequency": [1.0, 1.5]})
+        with pytest.raises(InputError) as by_store:
+            _create(str(store), make_parents=True)
+        assert str(by_store.value) == str(by_spec.value)
+    assert os.listdir(tmp_path) == ["afile"] and (tmp_path / "afile").read_text() == "x"
+
+
 def test_plot_of_a_sweep_without_lle_is_refused(tmp_path):
     store = str(tmp_path / "nolle.zarr")
     no_lle = Integration(steps_per_period=64, transient_periods=60, sample_periods=32,
