@@ -212,8 +212,10 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
     chunks : (int, int)
         Points per pipeline chunk along each axis = the zarr chunk shape.
     model : {'gear6dof', 'sdof'}
-    params : dict
-        Fixed parameter overrides (resolved and validated here; all values are stored).
+    params : dict or workers.ResolvedParameters
+        Fixed parameter overrides, resolved and validated here (all values are stored); a
+        :class:`workers.ResolvedParameters` of ``model`` (a spec's ``resolved_params``) is
+        taken as it is, not resolved again. Axis names in it are left out.
     integration, thresholds : Integration, Thresholds
     continuation : bool
         Whether points continue from their predecessor along the frequency axis.
@@ -256,8 +258,11 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
     if not isinstance(spec_text, str):
         raise InputError(f"spec_text={spec_text!r} must be a string (the spec's TOML text)")
     axes, chunks = _check_axes(model, axes, spacing, chunks)
-    fixed = {k: v for k, v in (params or {}).items() if k not in axes}
-    resolved = workers.resolve_parameters(model, fixed)
+    if isinstance(params, workers.ResolvedParameters):  # e.g. a spec's, resolved there
+        fixed = params.without(axes)  # still resolved: taken as it is when of this model
+    else:
+        fixed = {k: v for k, v in (params or {}).items() if k not in axes}
+    resolved = workers.resolve_parameters(model, fixed)  # a plain dict is resolved here, once
     ds, encoding = _template(name, axes, spacing, chunks, model, resolved, integration,
                              thresholds, continuation, spec_text, fingerprint,
                              continuation_axis, direction)

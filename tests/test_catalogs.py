@@ -558,6 +558,37 @@ def test_create_refuses_a_store_path_as_the_spec_does(tmp_path):
     assert os.listdir(tmp_path) == ["afile"] and (tmp_path / "afile").read_text() == "x"
 
 
+def test_create_takes_a_specs_resolved_parameters_as_they_are(tmp_path, monkeypatch):
+    # Parameters are resolved once: by the spec; create_sweep does not parse them again, and
+    # stores the same attributes as from the equal plain dict (which it resolves, once).
+    import workers.parameters
+    from pipeline import SweepSpec
+
+    spec = SweepSpec(name="rt", model=MODEL, store=tmp_path / "a.zarr", params=PARAMS,
+                     axes={"load": [0.1, 0.2], "mesh_frequency": [1.0, 1.5]})
+    assert isinstance(spec.resolved_params, workers.ResolvedParameters)
+    calls = []
+    real = workers.parameters._resolve
+    monkeypatch.setattr(workers.parameters, "_resolve",
+                        lambda *a, **k: calls.append(a) or real(*a, **k))
+    attrs = {}
+    for store, params in (("a.zarr", spec.resolved_params), ("b.zarr", dict(spec.resolved_params)),
+                          ("c.zarr", {**PARAMS, "load": 0.5})):
+        calls.clear()
+        _create(str(tmp_path / store), params=params,
+                axes={k: np.asarray(v) for k, v in (("load", [0.1, 0.2]),
+                                                    ("mesh_frequency", [1.0, 1.5]))})
+        attrs[store] = ({k: v for k, v in catalogs.open_sweep(str(tmp_path / store), "rt")
+                         .attrs.items() if k != "created"}, len(calls))
+    assert attrs["a.zarr"][1] == 0 and attrs["b.zarr"][1] == 1 and attrs["c.zarr"][1] == 1
+    assert attrs["a.zarr"][0] == attrs["b.zarr"][0] == attrs["c.zarr"][0]
+    assert attrs["a.zarr"][0]["param_mesh_damping"] == 0.03 and "param_load" not in attrs[
+        "a.zarr"][0]
+    stored = zarr.open_group(str(tmp_path / "a.zarr"), path="rt", mode="r").attrs
+    assert list(stored) == list(zarr.open_group(str(tmp_path / "b.zarr"), path="rt",
+                                                mode="r").attrs)  # same keys, same order
+
+
 def test_plot_of_a_sweep_without_lle_is_refused(tmp_path):
     store = str(tmp_path / "nolle.zarr")
     no_lle = Integration(steps_per_period=64, transient_periods=60, sample_periods=32,
