@@ -326,8 +326,7 @@ def _typed_fields(name: Any, axes: Any, model: Any, params: Any, integration: An
     """The fields of a :class:`SweepSpec` from what it is given (TOML tables, mappings or typed
     values): every conversion and every rule of a spec, once, in the order its errors are
     reported; ``text`` and ``fingerprint`` are derived from these afterwards."""
-    from catalogs._layout import check_store_path  # the store's rules, asked here, at the edge
-    from catalogs._schema import check_new_name
+    from catalogs._schema import check_new_name  # the one rule, shared with the store
 
     check_new_name(name)
     if not isinstance(model, str) or model not in _models():
@@ -390,6 +389,10 @@ def _typed_fields(name: Any, axes: Any, model: Any, params: Any, integration: An
     chunks = _build_chunks(chunks, axes, along if cont else None)
     _check_size(model, axes, chunks, integ, direction)  # cheap: before the value checks
     _check_values(axes, resolved)  # (seconds for 1e5-point axes)
+    # the store path's rule, shared with catalogs.create_sweep (imported here: it needs zarr,
+    # which a spec refused before this point does not)
+    from catalogs._layout import check_store_path
+
     return dict(name=name, axes=axes, model=model, params={k: resolved[k] for k in given},
                 integration=integ, thresholds=thr, chunks=chunks, initial=initial,
                 store=check_store_path(store), direction=direction,
