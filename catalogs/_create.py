@@ -21,7 +21,16 @@ import workers
 from workers import InputError
 
 from . import _schema as S
-from ._layout import _group, _list_dir, local_path, package_version, run, store_ref
+from ._layout import (
+    _group,
+    _list_dir,
+    check_store_path,
+    ensure_store_parent,
+    local_path,
+    package_version,
+    run,
+    store_ref,
+)
 from ._lazy import LazyModule
 from ._locks import store_lock
 
@@ -51,22 +60,8 @@ def _check_axes(model: str, axes: dict, spacing: dict, chunks) -> tuple[dict, tu
         if name not in scalars:
             raise InputError(f"axis {name!r} is not a scalar parameter of model {model!r}; use "
                              f"one of {', '.join(scalars)}")
-        v = np.asarray(values, dtype=float)
-        if v.ndim != 1 or v.size == 0 or not np.all(np.isfinite(v)):
-            raise InputError(f"axis {name!r} values {values!r} must be a non-empty 1-D array of "
-                             "finite numbers")
-        d = np.diff(v)
-        if v.size > 1 and not (np.all(d > 0) or np.all(d < 0)):
-            raise InputError(f"axis {name!r} values must be strictly increasing or decreasing "
-                             "(sorted, no repeats) so that .sel(method='nearest') works; sort "
-                             "the list")
         sp = spacing.get(name) if isinstance(spacing, dict) else None
-        if sp not in S.SPACINGS:
-            raise InputError(f"spacing of axis {name!r} = {sp!r} is not one of "
-                             f"{', '.join(S.SPACINGS)}")
-        if sp == "log" and not np.all(v > 0):
-            raise InputError(f"axis {name!r} has log spacing but values <= 0; use linear spacing")
-        out[name] = v
+        out[name] = S.check_axis_values(name, values, sp)  # the one rule, shared with the spec
     try:
         c = tuple(int(x) for x in chunks)
         ok = len(c) == 2 and all(x >= 1 for x in c) and all(
@@ -167,11 +162,10 @@ def _template(name, axes, spacing, chunks, model, params, integration, threshold
 
 
 def _ensure_root(path: str) -> None:
-    """Create the root group of a new store at the local directory ``path`` (its parent
-    exists: :func:`create_sweep` checked); refuse a directory that holds something else."""
+    """Create the root group of a new store at the local directory ``path`` (a directory or
+    missing, with its parent: :func:`create_sweep` checked); refuse a directory that holds
+    something else."""
     if os.path.exists(path):
-        if not os.path.isdir(path):
-            raise InputError(f"store {path!r} is a file; give a directory path for the store")
         ref = store_ref(path)
         root = _group(ref)
         if root is None and run(_list_dir(ref.store, "")):
@@ -201,13 +195,14 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
                  integration: workers.Integration, thresholds: workers.Thresholds,
                  continuation: bool, spec_text: str, fingerprint: str,
                  overwrite: bool = False, continuation_axis: str | None = None,
-                 direction: str | None = None) -> None:
+                 direction: str | None = None, make_parents: bool = False) -> None:
     """Create sweep ``name`` in ``store``: its group, fill values and metadata, nothing computed.
 
     Parameters
     ----------
     store : str, path or zarr.storage.LocalStore
-        Store directory; created (with its root group) when missing. Its parent must exist.
+        Store directory; created (with its root group) when missing. Its parent must exist
+        unless ``make_parents``. The path's rule is :func:`catalogs._layout.check_store_path`.
     name : str
         Sweep name, the group name.
     axes : dict of str to 1-D array
@@ -217,8 +212,10 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
     chunks : (int, int)
         Points per pipeline chunk along each axis = the zarr chunk shape.
     model : {'gear6dof', 'sdof'}
-    params : dict
-        Fixed parameter overrides (resolved and validated here; all values are stored).
+    params : dict or workers.ResolvedParameters
+        Fixed parameter overrides, resolved and validated here (all values are stored); a
+        :class:`workers.ResolvedParameters` of ``model`` (a spec's ``resolved_params``) is
+        taken as it is, not resolved again. Axis names in it are left out.
     integration, thresholds : Integration, Thresholds
     continuation : bool
         Whether points continue from their predecessor along the frequency axis.
@@ -232,6 +229,9 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
         A continuation sweep's direction when the spec gives one: the sweep then stores the
         ``jump`` flags, and with 'both' every variable has a ``direction`` dim (up, down)
         after the grid dims, and ``coexistence`` is stored.
+    make_parents : bool
+        Create the store's missing parent directories (as ``run_sweep`` does for a spec's
+        store); by default a missing parent is refused.
 
     Raises
     ------
@@ -245,6 +245,7 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
     stay and :func:`completed_chunks` reports them.
     """
     path = local_path(store)
+    check_store_path(path)
     S.check_new_name(name)
     if model not in workers.MODELS:
         raise InputError(f"model={model!r} is not a model; use one of {', '.join(workers.MODELS)}")
@@ -257,14 +258,15 @@ def create_sweep(store, name: str, *, axes: dict[str, np.ndarray], spacing: dict
     if not isinstance(spec_text, str):
         raise InputError(f"spec_text={spec_text!r} must be a string (the spec's TOML text)")
     axes, chunks = _check_axes(model, axes, spacing, chunks)
-    fixed = {k: v for k, v in (params or {}).items() if k not in axes}
-    resolved = workers.resolve_parameters(model, fixed)
+    if isinstance(params, workers.ResolvedParameters):  # e.g. a spec's, resolved there
+        fixed = params.without(axes)  # still resolved: taken as it is when of this model
+    else:
+        fixed = {k: v for k, v in (params or {}).items() if k not in axes}
+    resolved = workers.resolve_parameters(model, fixed)  # a plain dict is resolved here, once
     ds, encoding = _template(name, axes, spacing, chunks, model, resolved, integration,
                              thresholds, continuation, spec_text, fingerprint,
                              continuation_axis, direction)
-    if not os.path.exists(path) and not os.path.isdir(os.path.dirname(os.path.abspath(path))):
-        raise InputError(f"store {path!r}: its parent directory does not exist; create it "
-                         "first or give another store path")
+    ensure_store_parent(path, make_parents=make_parents)  # every argument checked: now write
     _ensure_root(path)
     with store_lock(path):
         group_dir = os.path.join(path, name)

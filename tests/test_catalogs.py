@@ -501,11 +501,11 @@ def test_write_chunk_validates_before_writing(sweep, tmp_path):
     ({"axes": {"load": AXES["load"], "teeth_pinion": [20, 30]}},
      "axis 'teeth_pinion' is not a scalar parameter of model 'sdof'"),
     ({"axes": {"load": [0.1, 0.05, 0.2], "mesh_frequency": [1.0]}},
-     "axis 'load' values must be strictly increasing or decreasing"),
+     "axis 'load' values must be strictly increasing or strictly decreasing"),
     ({"spacing": {"load": "geometric", "mesh_frequency": "linear"}},
      "spacing of axis 'load' = 'geometric' is not one of linear, log, list"),
     ({"axes": {"load": [-0.1, 0.1], "mesh_frequency": [1.0]}},
-     "axis 'load' has log spacing but values <= 0"),
+     "axis 'load': spacing='log' needs positive values"),
     ({"chunks": (0, 4)}, r"chunks=\(0, 4\) must be two positive integers"),
     ({"model": "gear9dof"}, "model='gear9dof' is not a model"),
     ({"fingerprint": ""}, "fingerprint='' must be a non-empty string"),
@@ -524,6 +524,69 @@ def test_create_into_a_non_store_directory_is_refused(tmp_path):
     (tmp_path / "busy" / "notes.txt").write_text("mine")
     with pytest.raises(InputError, match="non-empty directory that is not a zarr store"):
         _create(str(tmp_path / "busy"))
+
+
+def test_create_makes_missing_parents_only_when_asked(tmp_path):
+    nested = tmp_path / "a" / "b" / "atlas.zarr"
+    with pytest.raises(InputError, match=r"its parent directory does not exist; create it "
+                                         r"first \(or pass make_parents=True\)"):
+        _create(str(nested))
+    assert not (tmp_path / "a").exists()  # refused: nothing made
+    with catalogs.sweep_lock(str(nested), "rt", make_parents=True):
+        _create(str(nested), make_parents=True)
+    assert sorted(os.listdir(tmp_path / "a" / "b")) == ["atlas.zarr"]  # and the lock released
+    ds = xr.open_zarr(str(nested), group="rt")  # a plain xarray open: a complete store
+    np.testing.assert_array_equal(ds["load"].values, AXES["load"])
+    assert ds.attrs["spec_fingerprint"] == "fp-1" and int(ds["regime"].max()) == -1
+    assert [s["name"] for s in catalogs.list_sweeps(str(nested))] == ["rt"]
+
+
+def test_create_refuses_a_store_path_as_the_spec_does(tmp_path):
+    # One rule (catalogs._layout.check_store_path): a file where the store would go.
+    from pipeline import SweepSpec
+
+    (tmp_path / "afile").write_text("x")
+    for store, match in ((tmp_path / "afile", r"'.*afile' exists and is not a directory"),
+                         (tmp_path / "afile" / "x.zarr", r"'.*x.zarr' is not writable \(no write "
+                                                         r"permission on '.*afile'\)")):
+        with pytest.raises(InputError, match=match) as by_spec:
+            SweepSpec(name="rt", model=MODEL, store=store,
+                      axes={"load": [0.1, 0.2], "mesh_frequency": [1.0, 1.5]})
+        with pytest.raises(InputError) as by_store:
+            _create(str(store), make_parents=True)
+        assert str(by_store.value) == str(by_spec.value)
+    assert os.listdir(tmp_path) == ["afile"] and (tmp_path / "afile").read_text() == "x"
+
+
+def test_create_takes_a_specs_resolved_parameters_as_they_are(tmp_path, monkeypatch):
+    # Parameters are resolved once: by the spec; create_sweep does not parse them again, and
+    # stores the same attributes as from the equal plain dict (which it resolves, once).
+    import workers.parameters
+    from pipeline import SweepSpec
+
+    spec = SweepSpec(name="rt", model=MODEL, store=tmp_path / "a.zarr", params=PARAMS,
+                     axes={"load": [0.1, 0.2], "mesh_frequency": [1.0, 1.5]})
+    assert isinstance(spec.resolved_params, workers.ResolvedParameters)
+    calls = []
+    real = workers.parameters._resolve
+    monkeypatch.setattr(workers.parameters, "_resolve",
+                        lambda *a, **k: calls.append(a) or real(*a, **k))
+    attrs = {}
+    for store, params in (("a.zarr", spec.resolved_params), ("b.zarr", dict(spec.resolved_params)),
+                          ("c.zarr", {**PARAMS, "load": 0.5})):
+        calls.clear()
+        _create(str(tmp_path / store), params=params,
+                axes={k: np.asarray(v) for k, v in (("load", [0.1, 0.2]),
+                                                    ("mesh_frequency", [1.0, 1.5]))})
+        attrs[store] = ({k: v for k, v in catalogs.open_sweep(str(tmp_path / store), "rt")
+                         .attrs.items() if k != "created"}, len(calls))
+    assert attrs["a.zarr"][1] == 0 and attrs["b.zarr"][1] == 1 and attrs["c.zarr"][1] == 1
+    assert attrs["a.zarr"][0] == attrs["b.zarr"][0] == attrs["c.zarr"][0]
+    assert attrs["a.zarr"][0]["param_mesh_damping"] == 0.03 and "param_load" not in attrs[
+        "a.zarr"][0]
+    stored = zarr.open_group(str(tmp_path / "a.zarr"), path="rt", mode="r").attrs
+    assert list(stored) == list(zarr.open_group(str(tmp_path / "b.zarr"), path="rt",
+                                                mode="r").attrs)  # same keys, same order
 
 
 def test_plot_of_a_sweep_without_lle_is_refused(tmp_path):
