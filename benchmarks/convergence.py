@@ -77,9 +77,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import _common as C  # noqa: E402
 
 import workers  # noqa: E402
+from pipeline import settings_from_text  # noqa: E402
 from workers import REGIMES, Integration, Thresholds, run_chunk  # noqa: E402
 from workers.codes import STATUS  # noqa: E402
-from workers.settings import SETTING_NAMES, split_settings  # noqa: E402
+from workers.settings import SETTING_NAMES  # noqa: E402
 
 PREVIOUS = dict(steps_per_period=256, transient_periods=500, sample_periods=256,
                 converge=False, adaptive_transient=False)
@@ -117,7 +118,7 @@ def parse_candidate(text: str) -> tuple[str, dict, dict]:
     name, _, spec = text.rpartition(":")
     pairs = dict(item.split("=", 1) for item in spec.split(",") if item.strip())
     pairs = {k.strip(): v for k, v in pairs.items()}
-    params, integ, thr = split_settings(pairs)  # validates the names and values
+    params, integ, thr = settings_from_text(pairs)  # parses and validates the values
     if params:
         raise SystemExit(f"--candidate {text!r}: not a setting: {', '.join(params)}")
     return (name or spec,

@@ -1,7 +1,7 @@
 """One grid axis of a sweep (:class:`Axis`): a parameter name and its values, from a TOML table
 ``{start, stop, num, spacing}``, ``{values = [...]}`` or a plain list. The table's own rules
 (its keys, start/stop/num, the size limit) are checked here; the rule of the values themselves
-is the store's (:func:`catalogs._schema.check_axis_values`), asked once per axis."""
+is the store's (:func:`catalogs.check_axis_values`), asked once per axis."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from catalogs._schema import SPACINGS as STORED_SPACINGS
-from catalogs._schema import check_axis_values
+from catalogs import SPACINGS as STORED_SPACINGS
+from catalogs import check_axis_values
 from workers import InputError
 
 from ._toml import check_keys

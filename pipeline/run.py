@@ -18,8 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from workers import REGIMES, InputError
-from workers._compile import COMPILE_MESSAGE
+from workers import COMPILE_MESSAGE, REGIMES, InputError
 
 from ._cores import default_workers
 from .plan import Chunk, iter_chunks
@@ -306,8 +305,8 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, *, workers: int | None = None
 
 def _workers_must_compile(client) -> bool:
     """True if a worker's numba cache lacks the kernel (its first task compiles it, once per
-    cache directory: :func:`workers._compile.ensure_compiled`)."""
-    from workers._compile import kernel_cached
+    cache directory: :func:`workers.warmup`)."""
+    from workers import kernel_cached
 
     try:
         return not all(client.run(kernel_cached).values())
@@ -337,7 +336,7 @@ class _store_errors:
 
 def _points(spec: SweepSpec, which: np.ndarray) -> int:
     """Grid points in the chunks where the chunk-grid mask ``which`` is true."""
-    from catalogs._schema import points_in_chunks
+    from catalogs import points_in_chunks
 
     return points_in_chunks(spec.shape, spec.chunks, which)
 

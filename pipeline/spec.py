@@ -268,8 +268,8 @@ class SweepSpec:
 
     @property
     def chunk_grid(self) -> tuple[int, int]:
-        """Number of chunks along each axis (:func:`catalogs._schema.chunk_grid`)."""
-        from catalogs._schema import chunk_grid
+        """Number of chunks along each axis (:func:`catalogs.chunk_grid`)."""
+        from catalogs import chunk_grid
 
         return chunk_grid(self.shape, self.chunks)
 
@@ -326,7 +326,7 @@ def _typed_fields(name: Any, axes: Any, model: Any, params: Any, integration: An
     """The fields of a :class:`SweepSpec` from what it is given (TOML tables, mappings or typed
     values): every conversion and every rule of a spec, once, in the order its errors are
     reported; ``text`` and ``fingerprint`` are derived from these afterwards."""
-    from catalogs._schema import check_new_name  # the one rule, shared with the store
+    from catalogs import check_new_name  # the one rule, shared with the store
 
     check_new_name(name)
     if not isinstance(model, str) or model not in _models():
@@ -391,7 +391,7 @@ def _typed_fields(name: Any, axes: Any, model: Any, params: Any, integration: An
     _check_values(axes, resolved)  # (seconds for 1e5-point axes)
     # the store path's rule, shared with catalogs.create_sweep (imported here: it needs zarr,
     # which a spec refused before this point does not)
-    from catalogs._layout import check_store_path
+    from catalogs import check_store_path
 
     return dict(name=name, axes=axes, model=model, params={k: resolved[k] for k in given},
                 integration=integ, thresholds=thr, chunks=chunks, initial=initial,
@@ -454,8 +454,7 @@ def _check_values(axes: tuple[Axis, Axis], resolved: ResolvedParameters) -> None
 def _check_size(model: str, axes: tuple[Axis, Axis], chunks: tuple[int, int],
                 integration: Integration, direction: str | None) -> None:
     """Refuse a sweep with too many chunks or whose arrays would exceed MAX_STORE_BYTES."""
-    from catalogs import bytes_per_point
-    from catalogs._schema import chunk_grid
+    from catalogs import bytes_per_point, chunk_grid
 
     shape = (len(axes[0]), len(axes[1]))
     size = shape[0] * shape[1]

@@ -5,7 +5,7 @@ point for inspection (:func:`run_point`). No dask here; numba is imported on the
 integration (:func:`warmup` compiles the kernel ahead of time, once per numba cache directory).
 """
 
-from ._compile import warmup
+from ._compile import COMPILE_MESSAGE, kernel_cached, warmup
 from ._errors import InputError
 from ._exports import lazy_exports
 from .codes import Regime, Status
@@ -94,4 +94,6 @@ __all__ = [
     "state_size",
     "state_names",
     "warmup",
+    "kernel_cached",
+    "COMPILE_MESSAGE",
 ]
