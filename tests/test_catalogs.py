@@ -316,6 +316,31 @@ def test_a_memory_store_reads_like_the_local_directory(sweep):
         catalogs.list_sweeps(MemoryStore())
 
 
+def test_store_reads_work_inside_a_running_event_loop_and_in_a_forked_child(sweep):
+    """The store's async calls run on a loop of their own: reading works from code that runs
+    inside an event loop (a notebook cell) and in a child forked after a read (whose copy of
+    that loop's thread is gone), with the same answer as a plain read."""
+    import asyncio
+    import multiprocessing
+
+    store, _ = sweep
+    expected = _reads_through_the_loop(store)
+
+    async def in_a_loop():
+        return _reads_through_the_loop(store)
+
+    assert asyncio.run(in_a_loop()) == expected
+    ctx = multiprocessing.get_context("fork")
+    with ctx.Pool(1) as pool:
+        assert pool.apply(_reads_through_the_loop, (store,)) == expected
+
+
+def _reads_through_the_loop(store):
+    """Reads that go through the store's async calls (listing keys, reading every chunk)."""
+    report = catalogs.verify_sweep(store, "rt")
+    return (catalogs.list_sweeps(store), report.chunks_read, report.damaged)
+
+
 def test_a_local_store_object_and_a_file_url_read_like_the_path(sweep):
     from zarr.storage import LocalStore
 
