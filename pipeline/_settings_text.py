@@ -11,6 +11,7 @@ import typing
 from typing import Any
 
 from workers import InputError, Integration, Thresholds, split_settings
+from workers.settings import SETTING_NAMES
 
 __all__ = ["parse_sets", "parse_setting", "settings_from_text"]
 
@@ -65,9 +66,9 @@ def settings_from_text(values: dict[str, Any]) -> tuple[dict[str, Any], Integrat
     the other names are returned as model parameter overrides, as they are."""
     parsed = {}
     for name, value in values.items():
-        for cls in (Integration, Thresholds):
-            if any(f.name == name for f in dataclasses.fields(cls)):
-                value = parse_setting(cls, name, value)
-                break
+        if name in SETTING_NAMES["integration"]:
+            value = parse_setting(Integration, name, value)
+        elif name in SETTING_NAMES["thresholds"]:
+            value = parse_setting(Thresholds, name, value)
         parsed[name] = value
     return split_settings(parsed)

@@ -241,16 +241,17 @@ def split_settings(values: dict[str, Any]) -> tuple[dict[str, Any], Integration,
     """
     params, integ, thr = {}, {}, {}
     for name, value in values.items():
-        if isinstance(value, str) and name in (*SETTING_NAMES["integration"],
-                                               *SETTING_NAMES["thresholds"]):
+        if name in SETTING_NAMES["integration"]:
+            part = integ
+        elif name in SETTING_NAMES["thresholds"]:
+            part = thr
+        else:
+            params[name] = value
+            continue
+        if isinstance(value, str):
             # this function used to parse text; that moved to the command line's side
             raise InputError(f"{name}={value!r} is text: split_settings takes typed values; "
                              "parse text settings with pipeline.settings_from_text (same "
                              "arguments, same result)")
-        if name in SETTING_NAMES["integration"]:
-            integ[name] = value
-        elif name in SETTING_NAMES["thresholds"]:
-            thr[name] = value
-        else:
-            params[name] = value
+        part[name] = value
     return params, Integration(**integ), Thresholds(**thr)
