@@ -232,8 +232,10 @@ def main() -> None:
     if args.smoke:
         commands = {k: v for k, v in commands.items()
                     if v[0] in ("--help", "list") or v[-1] == "friction"}
+    # the demo-like sweep's runs: from a fresh cache and a warm one
+    demo_caches = ("warm",) if args.smoke else ("cold", "warm")
     if args.kernel_only:
-        commands = {}
+        commands, demo_caches = {}, ()
     res: dict[str, dict[str, list[float]]] = {k: {} for k in trees}
 
     def add(k: str, key: str, value: float) -> None:
@@ -251,8 +253,7 @@ def main() -> None:
                 for label, cli in commands.items():
                     add(k, label, _cli(tree, warm[k], cli, tmp))
                 integration = SMOKE_INTEGRATION if args.smoke else ""
-                for which in () if args.kernel_only else ("warm",) if args.smoke else (
-                        "cold", "warm"):
+                for which in demo_caches:
                     spec = tmp / f"demo-{k}-{which}-{r}.toml"
                     spec.write_text(SPEC.format(name="demo", store=tmp / f"{spec.stem}.zarr",
                                                 integration=integration))
