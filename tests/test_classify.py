@@ -20,6 +20,8 @@ from workers import (
 )
 
 NAN = math.nan
+#: both marginal tests off (as before they existed)
+LEGACY_THRESHOLDS = {"marginal_sigmas": 0.0, "marginal_wide_error": False}
 
 # (case, tight period, loose period, LLE, LLE error, blow-up status, thresholds,
 #  expected regime, period, status): the rule as workers.classify's docstring states it
@@ -37,11 +39,11 @@ RULE_TABLE = [
     ("non-finite state", 0, 0, NAN, NAN, 3, {}, "unbounded", 0, "nonfinite"),
     ("bound exceeded", 2, 2, 0.1, 0.01, 4, {}, "unbounded", 0, "bound_exceeded"),
     # lle_sigmas: 0.02 > 0.005 but not > 3 x 0.01; with one sigma it is
-    ("inside the lle_sigmas margin", 0, 0, 0.02, 0.01, 0, {"marginal_sigmas": 0.0},
+    ("inside the lle_sigmas margin", 0, 0, 0.02, 0.01, 0, LEGACY_THRESHOLDS,
      "quasiperiodic", 0, "ok"),
     ("outside one sigma", 0, 0, 0.02, 0.01, 0, {"lle_sigmas": 1.0, "marginal_sigmas": 0.0},
      "chaotic", 0, "ok"),
-    ("stable inside the margin", 0, 0, -0.02, 0.01, 0, {"marginal_sigmas": 0.0},
+    ("stable inside the margin", 0, 0, -0.02, 0.01, 0, LEGACY_THRESHOLDS,
      "quasiperiodic", 0, "ok"),
     # lle_marginal: within 2 error bars of the boundary max(0.005, 3 x 0.0019) = 0.0057
     ("chaotic near the boundary", 0, 0, 0.0075, 0.0019, 0, {}, "chaotic", 0, "lle_marginal"),
@@ -53,6 +55,18 @@ RULE_TABLE = [
      "ok"),
     ("clear of the boundary", 0, 0, 0.03, 0.0019, 0, {}, "chaotic", 0, "ok"),
     ("periodic labels are never marginal", 1, 1, 0.005, 0.002, 0, {}, "periodic", 1, "ok"),
+    # a quasiperiodic label whose margin 3 x 0.0033 = 0.0099 is its error bar, not 0.005: the
+    # LLE -0.0029 is 2.1 error bars from the boundary, yet the exponent cannot tell the labels
+    ("quasiperiodic on a wide error bar", 0, 0, -0.0029, 0.0033, 0, {}, "quasiperiodic", 0,
+     "lle_marginal"),
+    ("the same with marginal_wide_error off", 0, 0, -0.0029, 0.0033, 0,
+     {"marginal_wide_error": False}, "quasiperiodic", 0, "ok"),
+    ("marginal_sigmas 0 turns the wide-error test off too", 0, 0, -0.0029, 0.0033, 0,
+     {"marginal_sigmas": 0.0}, "quasiperiodic", 0, "ok"),
+    ("quasiperiodic on an error bar inside lle_zero_tolerance", 0, 0, -0.0005, 0.0016, 0, {},
+     "quasiperiodic", 0, "ok"),
+    ("chaotic on a wide error bar is decided by it", 0, 0, 0.02, 0.0033, 0, {}, "chaotic", 0,
+     "ok"),
 ]
 
 

@@ -175,7 +175,11 @@ def classify(period: np.ndarray, loose_period: np.ndarray, lle: np.ndarray,
        ``quasiperiodic`` with status ``aperiodic_no_lle``.
     5. An aperiodic label whose LLE lies within ``marginal_sigmas * lle_error`` of the decision
        boundary ``+-lle_margin`` (the label would change with an exponent a couple of error bars
-       away) keeps its label with status ``lle_marginal`` instead of ``ok``.
+       away) keeps its label with status ``lle_marginal`` instead of ``ok``. So does, with
+       ``marginal_wide_error``, a ``quasiperiodic`` label whose margin is its error bar
+       (``lle_sigmas * lle_error > lle_zero_tolerance``): the exponent is too uncertain to
+       tell a torus from weak chaos or from a response still settling. ``marginal_sigmas`` 0
+       turns both tests off.
 
     Returns
     -------
@@ -202,10 +206,12 @@ def classify(period: np.ndarray, loose_period: np.ndarray, lle: np.ndarray,
     status[stable] = Status.APERIODIC_STABLE
     status[no_lle] = Status.APERIODIC_NO_LLE
     if thresholds.marginal_sigmas > 0:
+        unflagged = aperiodic & np.isfinite(lle) & (status == 0)
         band = thresholds.marginal_sigmas * np.nan_to_num(lle_error, nan=0.0)
-        near = (aperiodic & np.isfinite(lle) & (status == 0)
-                & (np.abs(np.abs(lle) - margin) < band))
-        status[near] = Status.LLE_MARGINAL
+        near = np.abs(np.abs(lle) - margin) < band
+        if thresholds.marginal_wide_error:
+            near |= (regime == Regime.QUASIPERIODIC) & (margin > thresholds.lle_zero_tolerance)
+        status[unflagged & near] = Status.LLE_MARGINAL
     blown = blowup_status != 0
     regime[blown] = Regime.UNBOUNDED
     status[blown] = blowup_status[blown]

@@ -149,7 +149,13 @@ class Thresholds:
         A state component beyond this (dimensionless, half-backlash units) is ``unbounded``.
     marginal_sigmas : float
         An aperiodic label whose LLE is within this many error bars of the classifier's
-        decision boundary gets status ``lle_marginal`` (0 turns the test off).
+        decision boundary gets status
+        ``lle_marginal`` (0 turns this test and ``marginal_wide_error`` off).
+    marginal_wide_error : bool
+        A quasiperiodic label whose margin is its error bar (``lle_sigmas * lle_error >
+        lle_zero_tolerance``) gets status ``lle_marginal``: the exponent is too uncertain to
+        tell a torus from weak chaos or from a response still settling (False: off; it
+        takes effect only with ``marginal_sigmas`` above 0).
     jump_threshold : float
         A continuation sweep with a ``direction`` marks a jump where the DTE rms or the mean
         Poincare DTE changes by more than this between neighbours along the continued axis
@@ -171,12 +177,18 @@ class Thresholds:
     lle_sigmas: float = 3.0
     blowup_bound: float = 1e6
     marginal_sigmas: float = 2.0
+    marginal_wide_error: bool = True
     jump_threshold: float = 0.1
     coexistence_tolerance: float = 0.02
     shrink_ratio: float = 0.9
 
     def __post_init__(self):
         for f in fields(self):
+            if f.name == "marginal_wide_error":
+                if not isinstance(self.marginal_wide_error, bool):
+                    raise InputError(f"marginal_wide_error={self.marginal_wide_error!r} must be "
+                                     "true or false")
+                continue
             _check_float(f.name, getattr(self, f.name), positive=f.name != "marginal_sigmas")
         if self.loose_period_tolerance < self.period_tolerance:
             raise InputError(
@@ -194,7 +206,7 @@ class Thresholds:
 #: spec at these values has the fingerprint it had then (one window, no ``lle_marginal``).
 LEGACY_VALUES = {
     "integration": {"converge": False},
-    "thresholds": {"marginal_sigmas": 0.0},
+    "thresholds": {"marginal_sigmas": 0.0, "marginal_wide_error": False},
 }
 #: Thresholds that only take effect in a continuation sweep with a ``direction``.
 HYSTERESIS_ONLY = ("jump_threshold", "coexistence_tolerance")
@@ -223,6 +235,8 @@ def canonical_settings(integration: Integration, thresholds: Thresholds, *,
         for part, names in CONVERGE_ONLY.items():
             for name in names:
                 del out[part][name]
+    if thresholds.marginal_sigmas == 0:  # both marginal tests are off
+        out["thresholds"].pop("marginal_wide_error", None)
     return out
 
 
