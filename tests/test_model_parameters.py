@@ -136,7 +136,11 @@ def test_cli_point_json_against_naive(capsys):
     assert out["regime"] == "periodic" and out["period"] == 1
     assert out["lle"] == pytest.approx(-0.05, rel=5e-3)  # observed 9.1e-4 (2026-12-16)
     assert out["dte_rms"] == pytest.approx(np.std(x), rel=4e-7)  # observed 4.0e-8 (2026-12-16)
-    assert out["separation_fraction"] == pytest.approx(np.mean(np.abs(x) < 1.0), abs=2 / 256)
+    # a fraction of samples: each sampling (the run's steps, the 256 reference samples) puts
+    # each of the period's two separation crossings at most half a sample off
+    steps = workers.Integration().steps_per_period
+    assert out["separation_fraction"] == pytest.approx(np.mean(np.abs(x) < 1.0),
+                                                       abs=1 / steps + 1 / 256)
     assert 0.2 < out["separation_fraction"] < 0.6
 
 

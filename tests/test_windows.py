@@ -49,7 +49,9 @@ def test_transient_chaos_that_collapses_onto_an_orbit_is_labelled_by_the_orbit()
     assert (r.regime, r.period, r.status) == ("subharmonic", 3, "ok")
     assert r.lle < 0
     closure, multiplier = _naive_orbit_check(params, r.final_state, 3)
-    assert closure < 1e-5 and multiplier < 1.0  # observed 2.6e-6 and 0.81 (2026-12-16)
+    # the closure is the RK4 error of the run's step over 3 periods (~h^4): observed 2.6e-6 at
+    # 96 steps, 1.2e-5 at the default 64 (multiplier 0.81), 2026-12-16
+    assert closure < 3e-5 and multiplier < 1.0
 
 
 def test_pooled_windows_give_the_lle_of_one_long_window():

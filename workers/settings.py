@@ -73,7 +73,7 @@ class Integration:
         trajectory leaves for an orbit) mostly collapses before.
     """
 
-    steps_per_period: int = 96
+    steps_per_period: int = 64
     transient_periods: int = 500
     sample_periods: int = 256
     max_period: int = 32
@@ -85,8 +85,8 @@ class Integration:
     min_transient_periods: int = 64
     converge: bool = True
     period_budget: int | None = None
-    lle_sample_periods: int = 1024
-    chaos_min_periods: int = 2000
+    lle_sample_periods: int = 1280
+    chaos_min_periods: int = 3000
 
     def __post_init__(self):
         _check_int("steps_per_period", self.steps_per_period, 8)
