@@ -14,8 +14,8 @@ chaotic, how many of the disagreeing labels carry a status other than ``ok``, an
 cost per point relative to the previous defaults (process CPU time of the same grid, the two
 interleaved A B A B over ``--rounds`` rounds in this run; median and range of the ratios).
 
-A step-convergence section repeats the reference at 64, 96, 128 and 512 steps per period (same
-lengths): how much of the disagreement is the step and how much the reference's own
+A step-convergence section repeats the reference at 48, 64, 96, 128 and 512 steps per period
+(same lengths): how much of the disagreement is the step and how much the reference's own
 sensitivity (a chaotic transient's lifetime and the basin a trajectory falls into change with
 any perturbation, the step included). The points where the 128-, 256- and 512-step references
 agree are the **step-robust** points; every run's disagreements are counted on them too.
@@ -109,7 +109,7 @@ KEEP = ("regime", "period", "status", "lle", "lle_error", "dte_mean", "dte_rms",
 CACHE = Path("/tmp/gearatlas-convergence")
 #: Steps per period of the step study; the references at ROBUST_STEPS and the reference's
 #: define the step-robust points (not the candidates' likely steps, which would favour them).
-STEP_STUDY = (64, 96, 128, 512)
+STEP_STUDY = (48, 64, 96, 128, 512)
 ROBUST_STEPS = (128, 512)
 
 

@@ -273,6 +273,19 @@ sample_periods = 256
 _OLD_FINGERPRINT = "0ae1c823e4005ef0bfacb2bac2e5ae4a54890389cd9c274aad2d4db532aa9d8e"
 
 
+#: the same spec without [sweep.integration], fingerprinted by commit 5c7eaf4 (the 96-step
+#: convergence defaults, before marginal_wide_error)
+_SPEC_96 = _OLD_SPEC.split("[sweep.integration]")[0]
+_FINGERPRINT_96 = "3b1b53006dc7b9451d1235d08e9b5497952f9979bcd52591368c468f650efd1c"
+
+
+def test_the_96_step_defaults_spelled_out_keep_their_fingerprint(tmp_path):
+    spelled = _SPEC_96 + ("[sweep.integration]\nsteps_per_period = 96\nlle_sample_periods = 1024\n"
+                          "chaos_min_periods = 2000\nmarginal_wide_error = false\n")
+    assert parse_spec(spelled, store=tmp_path / "a.zarr").fingerprint == _FINGERPRINT_96
+    assert parse_spec(_SPEC_96, store=tmp_path / "a.zarr").fingerprint != _FINGERPRINT_96
+
+
 def test_a_spec_at_the_legacy_settings_keeps_the_old_fingerprint(tmp_path):
     legacy = _OLD_SPEC + "converge = false\nadaptive_transient = false\nmarginal_sigmas = 0.0\n"
     assert parse_spec(legacy, store=tmp_path / "a.zarr").fingerprint == _OLD_FINGERPRINT
