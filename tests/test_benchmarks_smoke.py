@@ -144,3 +144,13 @@ def test_startup_table(tmp_path):
                 "kernel_ms"):
         assert len(new[key]) == 1 and 0 < new[key][0] < 120, key
     assert "| `gearatlas --help`, wall (s) |" in md and "first stored chunk, warm cache" in md
+
+
+def test_second_trajectory_table(tmp_path):
+    _run("second_trajectory.py", tmp_path)
+    md, doc = _doc(tmp_path, "second_trajectory")
+    assert len(doc["figures"]["grids"]) == 2
+    for g in doc["figures"]["grids"]:
+        for check in g["checks"].values():
+            assert 0 <= check["flagged_wrong"] <= check["wrong"]
+    assert "| defaults + nudged start |" in md
