@@ -16,8 +16,9 @@ the ratio new / old.
   axes and default integration, but 4 x 8 points in 2 x 4 chunks) on an embedded cluster of 2
   workers, from the process start to the first chunk written; with a fresh cache (cold) and a
   warm one.
-- **kernel**: process CPU time per default point (``Integration()`` defaults, default
-  ``gear6dof`` model, 8 mesh frequencies 0.4 .. 2.4), best of 3 in one process, numba warm.
+- **kernel**: process CPU time per point (default ``gear6dof`` model, 8 mesh frequencies
+  0.4 .. 2.4, at the defaults of commit 15e310f, spelled out: ``KERNEL_SETTINGS``, so that both
+  trees do the same work), best of 3 in one process, numba warm.
 
 Usage (from the repository root)::
 
@@ -65,16 +66,26 @@ again = once()
 print(json.dumps({"wall": first[0] - again[0], "cpu": first[1] - again[1]}))
 """
 
+#: the kernel's work per point: the defaults of OLD_COMMIT (96 steps, chaotic labels final after
+#: 1024 pooled LLE periods and 2000 in all), spelled out so that both trees do the same work
+#: whatever their own defaults
+KERNEL_SETTINGS = dict(steps_per_period=96, lle_sample_periods=1024, chaos_min_periods=2000)
+
+
+def _kwargs(d: dict) -> str:
+    return ", ".join(f"{k}={v!r}" for k, v in d.items())
+
 KERNEL = """
 import json, time
 import numpy as np
-from workers import run_chunk
+from workers import Integration, run_chunk
 f = np.linspace(0.4, 2.4, {n})
-run_chunk("gear6dof", None, {{"mesh_frequency": f[:1]}})
+integ = Integration(**{settings!r})
+run_chunk("gear6dof", None, {{"mesh_frequency": f[:1]}}, integration=integ)
 best = float("inf")
 for _ in range({repeats}):
     c0 = time.process_time()
-    run_chunk("gear6dof", None, {{"mesh_frequency": f}})
+    run_chunk("gear6dof", None, {{"mesh_frequency": f}}, integration=integ)
     best = min(best, time.process_time() - c0)
 print(json.dumps({{"ms_per_point": 1e3 * best / len(f)}}))
 """
@@ -262,7 +273,8 @@ def main() -> None:
                               T0=repr(time.time()))
                     add(k, f"first_chunk_{which}", out["first"])
                 n, repeats = (2, 1) if args.smoke else (8, 3)
-                out = _py(tree, warm[k], KERNEL.format(n=n, repeats=repeats), cwd=tmp)
+                code = KERNEL.format(n=n, repeats=repeats, settings=KERNEL_SETTINGS)
+                out = _py(tree, warm[k], code, cwd=tmp)
                 add(k, "kernel_ms", out["ms_per_point"])
 
     def ratios(key: str) -> list[float]:
@@ -297,8 +309,9 @@ def main() -> None:
         "first stored chunk: a demo-like spec (the demo's model, friction and axes, default "
         "integration, 4 x 8 points in 2 x 4 chunks) on an embedded cluster of 2 workers, from "
         "the process start to the first chunk written",
-        "kernel: process CPU time, best of 3 calls of run_chunk on 8 default points (default "
-        "gear6dof, Integration() defaults, mesh_frequency 0.4 .. 2.4)",
+        "kernel: process CPU time, best of 3 calls of run_chunk on 8 points (default gear6dof, "
+        f"mesh_frequency 0.4 .. 2.4, Integration({_kwargs(KERNEL_SETTINGS)}): the defaults of "
+        f"{OLD_COMMIT}, the same work in both trees)",
     ]
     name, title = ("kernel_guard", "Kernel guard: cold compile and kernel speed") if (
         args.kernel_only) else ("startup", "Start-up: compile, CLI latency, first chunk")
