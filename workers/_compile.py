@@ -10,7 +10,7 @@ call: the first process compiles and writes the cache; the others wait and then 
 
 Everything a sweep needs is one signature of :func:`workers._kernel._integrate_chunk` (the
 driver passes every argument with one fixed type) and its callees, which are compiled with
-it, and the window analysis' :func:`workers._lags._lag_distances`; :func:`warmup`
+it (the window analysis' lag distances, :mod:`workers._lags`, are plain numpy); :func:`warmup`
 (``gearatlas warmup``) compiles them ahead of time.
 """
 
@@ -95,9 +95,6 @@ def _first_call() -> None:
     y0 = np.array([[g.x0, g.v0]])
     _windows._call_kernel(inp, buf, integ, Thresholds(), np.zeros(1, np.int64),
                           np.full(1, -1, np.int64), y0, 1)
-    from .analysis import lag_distances  # the window analysis' compiled pass, with the kernel
-
-    lag_distances(np.zeros((1, 4, 2)), 2, 2, 4)
 
 
 def ensure_compiled(on_compile=None) -> bool:
