@@ -160,36 +160,33 @@ def _crossed(x0, x1, skip):
 
 
 @njit(**NJIT_FLAGS)
-def _lagrange_row(table, rm, r0, r1, r2, r3, theta, out, k):
-    """Row ``k`` of ``out``: the coefficients at fraction ``theta`` of a step, interpolated
-    through its start, mid and end rows ``r0``, ``r1``, ``r2`` of ``table`` (phases 0, 1/2, 1):
-    the quartic also through the neighbouring half-step rows ``rm``, ``r3`` (phases -1/2, 3/2)
-    when ``rm >= 0``, else the quadratic (for rows that end at a coefficient switch)."""
-    if rm < 0:
-        l0 = 2.0 * (theta - 0.5) * (theta - 1.0)
-        l1 = -4.0 * theta * (theta - 1.0)
-        l2 = 2.0 * theta * (theta - 0.5)
-        for c in range(table.shape[1]):
-            out[k, c] = l0 * table[r0, c] + l1 * table[r1, c] + l2 * table[r2, c]
-        return
-    u = 2.0 * theta + 1.0  # nodes at u = 0 .. 4
-    u0, u1, u2, u3, u4 = u, u - 1.0, u - 2.0, u - 3.0, u - 4.0
-    lm = u1 * u2 * u3 * u4 / 24.0
-    l0 = -u0 * u2 * u3 * u4 / 6.0
-    l1 = u0 * u1 * u3 * u4 / 4.0
-    l2 = -u0 * u1 * u2 * u4 / 6.0
-    l3 = u0 * u1 * u2 * u3 / 24.0
-    for c in range(table.shape[1]):
-        out[k, c] = (lm * table[rm, c] + l0 * table[r0, c] + l1 * table[r1, c]
-                     + l2 * table[r2, c] + l3 * table[r3, c])
-
-
-@njit(**NJIT_FLAGS)
 def _sub_rows(table, rm, r0, r1, r2, r3, a, b, out, k):
-    """Rows ``k .. k + 2`` of ``out``: the coefficients at fractions a, (a + b) / 2, b."""
-    _lagrange_row(table, rm, r0, r1, r2, r3, a, out, k)
-    _lagrange_row(table, rm, r0, r1, r2, r3, 0.5 * (a + b), out, k + 1)
-    _lagrange_row(table, rm, r0, r1, r2, r3, b, out, k + 2)
+    """Rows ``k .. k + 2`` of ``out``: the coefficients at fractions a, (a + b) / 2, b of a
+    step, interpolated through its start, mid and end rows ``r0``, ``r1``, ``r2`` of ``table``
+    (phases 0, 1/2, 1): the quartic also through the neighbouring half-step rows ``rm``, ``r3``
+    (phases -1/2, 3/2) when ``rm >= 0``, else the quadratic (for rows that end at a coefficient
+    switch). One loop over the three fractions: the interpolation is compiled once, in this
+    function (a separate function per row measured about 0.25 s more compile)."""
+    for j in range(3):
+        theta = a if j == 0 else (0.5 * (a + b) if j == 1 else b)
+        kj = k + j
+        if rm < 0:
+            l0 = 2.0 * (theta - 0.5) * (theta - 1.0)
+            l1 = -4.0 * theta * (theta - 1.0)
+            l2 = 2.0 * theta * (theta - 0.5)
+            for c in range(table.shape[1]):
+                out[kj, c] = l0 * table[r0, c] + l1 * table[r1, c] + l2 * table[r2, c]
+            continue
+        u = 2.0 * theta + 1.0  # nodes at u = 0 .. 4
+        u0, u1, u2, u3, u4 = u, u - 1.0, u - 2.0, u - 3.0, u - 4.0
+        lm = u1 * u2 * u3 * u4 / 24.0
+        l0 = -u0 * u2 * u3 * u4 / 6.0
+        l1 = u0 * u1 * u3 * u4 / 4.0
+        l2 = -u0 * u1 * u2 * u4 / 6.0
+        l3 = u0 * u1 * u2 * u3 / 24.0
+        for c in range(table.shape[1]):
+            out[kj, c] = (lm * table[rm, c] + l0 * table[r0, c] + l1 * table[r1, c]
+                          + l2 * table[r2, c] + l3 * table[r3, c])
 
 
 @njit(**INLINE_FLAGS)
@@ -234,7 +231,7 @@ def _crossing_step(model_id, y, ys, table, rm, r0, r1, r2, r3, pp, h, work):
     The crossing is located on the cubic Hermite interpolant of X (values and derivatives at
     the ends of the trial step) and the step is taken as an RK4 substep to it and one from it;
     up to two crossings per step. The substeps' coefficients are interpolated from the table
-    rows (:func:`_lagrange_row`: quartic, error O(h^5), inside a smooth stretch of the
+    rows (:func:`_sub_rows`: quartic, error O(h^5), inside a smooth stretch of the
     coefficients; quadratic, O(h^3), next to a switch, where the piecewise-linear exact forms
     are still reproduced exactly except for the cosine STE).
 
@@ -448,7 +445,8 @@ def _renormalize(y, yp, d0):
     dim = y.shape[0]
     dist = 0.0
     for d in range(dim):
-        dist += (yp[d] - y[d]) ** 2
+        diff = yp[d] - y[d]
+        dist += diff * diff  # not ** 2: that compiles numba's int_power, with the same result
     dist = math.sqrt(dist)
     if dist > 0.0 and math.isfinite(dist):
         for d in range(dim):
@@ -544,8 +542,10 @@ def _integrate_chunk(inp, y_start, order, source, ks, out):
     work = np.empty((6, tables.shape[2]))
     acc = np.empty(N_STATS)
     ring = np.empty((ks.max_period + 1, dim))
-    hist = np.empty((ks.settle + 1, ks.max_period + 1))
-    counts = np.zeros(ks.max_period + 1, dtype=np.int64)
+    # the repeat counts of _settled are the extra last row of hist (whole numbers in floats,
+    # exact; cleared by _transient): no np.zeros or integer np.empty to compile
+    hist = np.empty((ks.settle + 2, ks.max_period + 1))
+    counts = hist[ks.settle + 1]
     on = n_points >= 0  # True and False as plain bools (literals would compile _period twice)
     off = n_points < 0
     per_window = spp // ks.stride  # m0 of _period always a product: an int64, never a literal
