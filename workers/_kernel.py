@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ._config import INLINE_FLAGS, NJIT_FLAGS
+from ._config import INLINE_FLAGS, INNER_FLAGS, NJIT_FLAGS
 from ._model import MAX_SPLITS, MAX_SUBSTEPS, _dte, _gear_rhs, _sdof_rhs
 from .codes import Status
 
@@ -136,7 +136,7 @@ def _rk4_rows(model_id, y, table, r0, r1, r2, pp, h):
             y[d] = s2[d] + w * (q1[d] + 2.0 * q2[d] + 2.0 * q3[d] + q4[d])
 
 
-@njit(**NJIT_FLAGS)
+@njit(**INNER_FLAGS)
 def _rk4_rare(model_id, y, table, r0, r1, r2, pp, h):
     """:func:`_rk4_rows`, not inlined: the one copy that the rare substeps (at a backlash
     crossing) share."""
@@ -159,7 +159,7 @@ def _crossed(x0, x1, skip):
     return 0
 
 
-@njit(**NJIT_FLAGS)
+@njit(**INNER_FLAGS)
 def _sub_rows(table, rm, r0, r1, r2, r3, a, b, out, k):
     """Rows ``k .. k + 2`` of ``out``: the coefficients at fractions a, (a + b) / 2, b of a
     step, interpolated through its start, mid and end rows ``r0``, ``r1``, ``r2`` of ``table``
@@ -221,7 +221,7 @@ def _hermite_root(level, x0, d0, x1, d1):
     return u
 
 
-@njit(**NJIT_FLAGS)
+@njit(**INNER_FLAGS)
 def _crossing_step(model_id, y, ys, table, rm, r0, r1, r2, r3, pp, h, work):
     """Redo a step of length ``h`` from ``ys`` (into ``y``) in which the DTE crossed a backlash
     boundary ``X = +-1``, where the backlash force's slope jumps (a plain RK4 step straddling
@@ -289,7 +289,7 @@ def _step_rows(model_id, y, ys, table, r0, r1, r2, pp, h):
     return (x0 - 1.0) * (x1 - 1.0) < 0.0 or (x0 + 1.0) * (x1 + 1.0) < 0.0
 
 
-@njit(**NJIT_FLAGS)
+@njit(**INNER_FLAGS)
 def _redo(model_id, y, ys, table, split, i, n2, r0, r1, r2, pp, h, work, sstep):
     """:func:`_crossing_step` for a step (or the substep of a split step, ``split``) of
     :func:`_period` (rare, so not inlined): the quartic coefficient interpolation through
@@ -308,7 +308,7 @@ def _redo(model_id, y, ys, table, split, i, n2, r0, r1, r2, pp, h, work, sstep):
     _crossing_step(model_id, y, ys, table, rm, r0, r1, r2, r3, pp, h, work)
 
 
-@njit(**NJIT_FLAGS)
+@njit(**INNER_FLAGS)
 def _period(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, record, series,
             series_velocity, p, m0, stride, acc):
     """One mesh period of ``y`` (in place): the one compiled copy of the step loop.
@@ -437,7 +437,7 @@ def _settled(y, n_used, ring, hist, counts, max_period, settle, min_transient, t
     return False
 
 
-@njit(**NJIT_FLAGS)
+@njit(**INNER_FLAGS)
 def _renormalize(y, yp, d0):
     """Put ``yp`` back at distance ``d0`` from ``y`` along their separation (along the
     diagonal when that is zero or not finite); the log of the separation's growth over

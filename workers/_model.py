@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._config import INLINE_FLAGS, NJIT_FLAGS
+from ._config import INLINE_FLAGS, INNER_FLAGS
 from .parameters import STATE_NAMES, STATE_SIZE, DimensionlessGroups  # noqa: F401
 
 MODEL_IDS = {"gear6dof": 0, "sdof": 1}
@@ -282,7 +282,7 @@ def _dte(model_id, y, table, row):
     return y[0], y[1]
 
 
-@njit(**NJIT_FLAGS)
+@njit(**INNER_FLAGS)
 def _gear_rhs(y, table, row, pp):
     """gear6dof right-hand side (docs/model.md, 'Dimensionless form') as a tuple.
 
@@ -309,7 +309,7 @@ def _gear_rhs(y, table, row, pp):
     )
 
 
-@njit(**NJIT_FLAGS)
+@njit(**INNER_FLAGS)
 def _sdof_rhs(y, table, row, pp):
     """sdof (Kahraman-Singh) right-hand side: X'' = FT + forcing - 2 zeta X' - kappa f(X)."""
     x = y[0]
