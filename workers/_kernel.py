@@ -375,9 +375,10 @@ def _period(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, record
     acc[5] += n_back
 
 
-@njit(**INLINE_FLAGS)
+@njit(**INNER_FLAGS)
 def _check(y, bound):
-    """Status of a state: ok, non-finite, or beyond the blow-up bound."""
+    """Status of a state: ok, non-finite, or beyond the blow-up bound (once per period, so
+    compiled once and called, not IR-inlined at its three sites)."""
     for d in range(y.shape[0]):
         v = y[d]
         if not math.isfinite(v):
@@ -387,7 +388,7 @@ def _check(y, bound):
     return STATUS_OK
 
 
-@njit(**INLINE_FLAGS)
+@njit(**INNER_FLAGS)
 def _settled(y, n_used, ring, hist, counts, max_period, settle, min_transient, tol):
     """Adaptive transient test after period ``n_used``: has the section settled on a period?
 
@@ -396,6 +397,9 @@ def _settled(y, n_used, ring, hist, counts, max_period, settle, min_transient, t
     distance m periods apart is not still shrinking (it is >= 90 % of its largest value over the
     last ``settle`` periods). Without the second rule a response still converging to period 1
     through an alternating (multiplier near -1) approach looks settled on period 2 first.
+
+    Once per transient period, so compiled once and called rather than IR-inlined into the
+    driver (whose inlining copies every inlined body again).
     """
     dim = y.shape[0]
     n_ring = max_period + 1
@@ -512,7 +516,7 @@ def _sample(model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on
     return st
 
 
-@njit(**NJIT_FLAGS)
+@njit(**NJIT_FLAGS, no_cfunc_wrapper=True)
 def _integrate_chunk(inp, y_start, order, source, ks, out):
     """Integrate every point of a chunk: ``inp`` a :class:`PointInputs`, ``ks`` the
     :class:`KernelSettings`, ``out`` the :class:`KernelOutputs` it fills; see
