@@ -101,14 +101,17 @@ class KernelOutputs(NamedTuple):
     status: np.ndarray
 
 
-@njit(**INLINE_FLAGS)
+# The small helpers below are compiled once each and called: LLVM inlines them into the RK4
+# step (same machine code, same results), where numba's IR inlining re-ran its untyped passes
+# and copied their IR at each of the 12 sites (about 0.4 s of a cold compile).
+@njit(**INNER_FLAGS)
 def _axpy10(y, a, k):
     return (y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3],
             y[4] + a * k[4], y[5] + a * k[5], y[6] + a * k[6], y[7] + a * k[7],
             y[8] + a * k[8], y[9] + a * k[9])
 
 
-@njit(**INLINE_FLAGS)
+@njit(**INNER_FLAGS)
 def _axpy2(y, a, k):
     return (y[0] + a * k[0], y[1] + a * k[1])
 

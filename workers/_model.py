@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._config import INLINE_FLAGS, INNER_FLAGS
+from ._config import INNER_FLAGS
 from .parameters import STATE_NAMES, STATE_SIZE, DimensionlessGroups  # noqa: F401
 
 MODEL_IDS = {"gear6dof": 0, "sdof": 1}
@@ -274,9 +274,10 @@ def initial_state(g: DimensionlessGroups) -> np.ndarray:
     return y
 
 
-@njit(**INLINE_FLAGS)
+@njit(**INNER_FLAGS)
 def _dte(model_id, y, table, row):
-    """Dynamic transmission error X (half-backlash units) and its tau-derivative."""
+    """Dynamic transmission error X (half-backlash units) and its tau-derivative (compiled
+    once and inlined by LLVM where the kernel calls it)."""
     if model_id == 0:
         return y[1] - y[3] + y[4] - table[row, 3], y[6] - y[8] + y[9] - table[row, 4]
     return y[0], y[1]
