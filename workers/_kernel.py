@@ -16,9 +16,15 @@ Compile structure (a cold compile is what a new machine waits for): every mesh p
 trajectory is one call of :func:`_period`, the one IR-inlined copy of the RK4 step in the hot
 loop (split-step substeps go through the same site, their rows appended to the point's table);
 the rare backlash-crossing redo (:func:`_redo`, :func:`_crossing_step`) is not inlined and shares
-one RK4 copy (:func:`_rk4_rare`); the right-hand sides are compiled once and inlined by LLVM.
-Row indices and flags passed to non-inlined functions are never literal constants, and the
-driver passes every argument with one fixed type, so each dispatcher has one signature.
+one RK4 copy (:func:`_rk4_rare`); the right-hand sides, the state updates (:func:`_axpy10`,
+:func:`_axpy2`) and the DTE are compiled once and inlined by LLVM, and the once-per-period
+tests (:func:`_check`, :func:`_settled`) are plain calls. numba's IR inlining
+(``inline='always'``) is kept for the RK4 step itself (a call to it measured 1.8x slower) and
+for the driver's single-site helpers: it re-runs numba's untyped passes on the callee and copies
+its IR at each site, where a small callee compiled once costs less. Functions that only
+compiled code calls have no CPython or C wrapper (``INNER_FLAGS``). Row indices and flags
+passed to non-inlined functions are never literal constants, and the driver passes every
+argument with one fixed type, so each dispatcher has one signature.
 """
 
 from __future__ import annotations
