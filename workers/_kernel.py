@@ -16,9 +16,15 @@ Compile structure (a cold compile is what a new machine waits for): every mesh p
 trajectory is one call of :func:`_period`, the one IR-inlined copy of the RK4 step in the hot
 loop (split-step substeps go through the same site, their rows appended to the point's table);
 the rare backlash-crossing redo (:func:`_redo`, :func:`_crossing_step`) is not inlined and shares
-one RK4 copy (:func:`_rk4_rare`); the right-hand sides are compiled once and inlined by LLVM.
-Row indices and flags passed to non-inlined functions are never literal constants, and the
-driver passes every argument with one fixed type, so each dispatcher has one signature.
+one RK4 copy (:func:`_rk4_rare`); the right-hand sides, the state updates (:func:`_axpy10`,
+:func:`_axpy2`) and the DTE are compiled once and inlined by LLVM, and the once-per-period
+tests (:func:`_check`, :func:`_settled`) are plain calls. numba's IR inlining
+(``inline='always'``) is kept for the RK4 step itself (a call to it measured 1.8x slower) and
+for the driver's single-site helpers: it re-runs numba's untyped passes on the callee and copies
+its IR at each site, where a small callee compiled once costs less. Functions that only
+compiled code calls have no CPython or C wrapper (``INNER_FLAGS``). Row indices and flags
+passed to non-inlined functions are never literal constants, and the driver passes every
+argument with one fixed type, so each dispatcher has one signature.
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ._config import INLINE_FLAGS, NJIT_FLAGS
+from ._config import INLINE_FLAGS, INNER_FLAGS, NJIT_FLAGS
 from ._model import MAX_SPLITS, MAX_SUBSTEPS, _dte, _gear_rhs, _sdof_rhs
 from .codes import Status
 
@@ -101,14 +107,17 @@ class KernelOutputs(NamedTuple):
     status: np.ndarray
 
 
-@njit(**INLINE_FLAGS)
+# The small helpers below are compiled once each and called: LLVM inlines them into the RK4
+# step (same machine code, same results), where numba's IR inlining re-ran its untyped passes
+# and copied their IR at each of the 12 sites (about 0.4 s of a cold compile).
+@njit(**INNER_FLAGS)
 def _axpy10(y, a, k):
     return (y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3],
             y[4] + a * k[4], y[5] + a * k[5], y[6] + a * k[6], y[7] + a * k[7],
             y[8] + a * k[8], y[9] + a * k[9])
 
 
-@njit(**INLINE_FLAGS)
+@njit(**INNER_FLAGS)
 def _axpy2(y, a, k):
     return (y[0] + a * k[0], y[1] + a * k[1])
 
@@ -136,7 +145,7 @@ def _rk4_rows(model_id, y, table, r0, r1, r2, pp, h):
             y[d] = s2[d] + w * (q1[d] + 2.0 * q2[d] + 2.0 * q3[d] + q4[d])
 
 
-@njit(**NJIT_FLAGS)
+@njit(**INNER_FLAGS)
 def _rk4_rare(model_id, y, table, r0, r1, r2, pp, h):
     """:func:`_rk4_rows`, not inlined: the one copy that the rare substeps (at a backlash
     crossing) share."""
@@ -159,37 +168,34 @@ def _crossed(x0, x1, skip):
     return 0
 
 
-@njit(**NJIT_FLAGS)
-def _lagrange_row(table, rm, r0, r1, r2, r3, theta, out, k):
-    """Row ``k`` of ``out``: the coefficients at fraction ``theta`` of a step, interpolated
-    through its start, mid and end rows ``r0``, ``r1``, ``r2`` of ``table`` (phases 0, 1/2, 1):
-    the quartic also through the neighbouring half-step rows ``rm``, ``r3`` (phases -1/2, 3/2)
-    when ``rm >= 0``, else the quadratic (for rows that end at a coefficient switch)."""
-    if rm < 0:
-        l0 = 2.0 * (theta - 0.5) * (theta - 1.0)
-        l1 = -4.0 * theta * (theta - 1.0)
-        l2 = 2.0 * theta * (theta - 0.5)
-        for c in range(table.shape[1]):
-            out[k, c] = l0 * table[r0, c] + l1 * table[r1, c] + l2 * table[r2, c]
-        return
-    u = 2.0 * theta + 1.0  # nodes at u = 0 .. 4
-    u0, u1, u2, u3, u4 = u, u - 1.0, u - 2.0, u - 3.0, u - 4.0
-    lm = u1 * u2 * u3 * u4 / 24.0
-    l0 = -u0 * u2 * u3 * u4 / 6.0
-    l1 = u0 * u1 * u3 * u4 / 4.0
-    l2 = -u0 * u1 * u2 * u4 / 6.0
-    l3 = u0 * u1 * u2 * u3 / 24.0
-    for c in range(table.shape[1]):
-        out[k, c] = (lm * table[rm, c] + l0 * table[r0, c] + l1 * table[r1, c]
-                     + l2 * table[r2, c] + l3 * table[r3, c])
-
-
-@njit(**NJIT_FLAGS)
+@njit(**INNER_FLAGS)
 def _sub_rows(table, rm, r0, r1, r2, r3, a, b, out, k):
-    """Rows ``k .. k + 2`` of ``out``: the coefficients at fractions a, (a + b) / 2, b."""
-    _lagrange_row(table, rm, r0, r1, r2, r3, a, out, k)
-    _lagrange_row(table, rm, r0, r1, r2, r3, 0.5 * (a + b), out, k + 1)
-    _lagrange_row(table, rm, r0, r1, r2, r3, b, out, k + 2)
+    """Rows ``k .. k + 2`` of ``out``: the coefficients at fractions a, (a + b) / 2, b of a
+    step, interpolated through its start, mid and end rows ``r0``, ``r1``, ``r2`` of ``table``
+    (phases 0, 1/2, 1): the quartic also through the neighbouring half-step rows ``rm``, ``r3``
+    (phases -1/2, 3/2) when ``rm >= 0``, else the quadratic (for rows that end at a coefficient
+    switch). One loop over the three fractions: the interpolation is compiled once, in this
+    function (a separate function per row measured about 0.25 s more compile)."""
+    for j in range(3):
+        theta = a if j == 0 else (0.5 * (a + b) if j == 1 else b)
+        kj = k + j
+        if rm < 0:
+            l0 = 2.0 * (theta - 0.5) * (theta - 1.0)
+            l1 = -4.0 * theta * (theta - 1.0)
+            l2 = 2.0 * theta * (theta - 0.5)
+            for c in range(table.shape[1]):
+                out[kj, c] = l0 * table[r0, c] + l1 * table[r1, c] + l2 * table[r2, c]
+            continue
+        u = 2.0 * theta + 1.0  # nodes at u = 0 .. 4
+        u0, u1, u2, u3, u4 = u, u - 1.0, u - 2.0, u - 3.0, u - 4.0
+        lm = u1 * u2 * u3 * u4 / 24.0
+        l0 = -u0 * u2 * u3 * u4 / 6.0
+        l1 = u0 * u1 * u3 * u4 / 4.0
+        l2 = -u0 * u1 * u2 * u4 / 6.0
+        l3 = u0 * u1 * u2 * u3 / 24.0
+        for c in range(table.shape[1]):
+            out[kj, c] = (lm * table[rm, c] + l0 * table[r0, c] + l1 * table[r1, c]
+                          + l2 * table[r2, c] + l3 * table[r3, c])
 
 
 @njit(**INLINE_FLAGS)
@@ -224,7 +230,7 @@ def _hermite_root(level, x0, d0, x1, d1):
     return u
 
 
-@njit(**NJIT_FLAGS)
+@njit(**INNER_FLAGS)
 def _crossing_step(model_id, y, ys, table, rm, r0, r1, r2, r3, pp, h, work):
     """Redo a step of length ``h`` from ``ys`` (into ``y``) in which the DTE crossed a backlash
     boundary ``X = +-1``, where the backlash force's slope jumps (a plain RK4 step straddling
@@ -234,7 +240,7 @@ def _crossing_step(model_id, y, ys, table, rm, r0, r1, r2, r3, pp, h, work):
     The crossing is located on the cubic Hermite interpolant of X (values and derivatives at
     the ends of the trial step) and the step is taken as an RK4 substep to it and one from it;
     up to two crossings per step. The substeps' coefficients are interpolated from the table
-    rows (:func:`_lagrange_row`: quartic, error O(h^5), inside a smooth stretch of the
+    rows (:func:`_sub_rows`: quartic, error O(h^5), inside a smooth stretch of the
     coefficients; quadratic, O(h^3), next to a switch, where the piecewise-linear exact forms
     are still reproduced exactly except for the cosine STE).
 
@@ -292,7 +298,7 @@ def _step_rows(model_id, y, ys, table, r0, r1, r2, pp, h):
     return (x0 - 1.0) * (x1 - 1.0) < 0.0 or (x0 + 1.0) * (x1 + 1.0) < 0.0
 
 
-@njit(**NJIT_FLAGS)
+@njit(**INNER_FLAGS)
 def _redo(model_id, y, ys, table, split, i, n2, r0, r1, r2, pp, h, work, sstep):
     """:func:`_crossing_step` for a step (or the substep of a split step, ``split``) of
     :func:`_period` (rare, so not inlined): the quartic coefficient interpolation through
@@ -311,7 +317,7 @@ def _redo(model_id, y, ys, table, split, i, n2, r0, r1, r2, pp, h, work, sstep):
     _crossing_step(model_id, y, ys, table, rm, r0, r1, r2, r3, pp, h, work)
 
 
-@njit(**NJIT_FLAGS)
+@njit(**INNER_FLAGS)
 def _period(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, record, series,
             series_velocity, p, m0, stride, acc):
     """One mesh period of ``y`` (in place): the one compiled copy of the step loop.
@@ -378,9 +384,10 @@ def _period(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, record
     acc[5] += n_back
 
 
-@njit(**INLINE_FLAGS)
+@njit(**INNER_FLAGS)
 def _check(y, bound):
-    """Status of a state: ok, non-finite, or beyond the blow-up bound."""
+    """Status of a state: ok, non-finite, or beyond the blow-up bound (once per period, so
+    compiled once and called, not IR-inlined at its three sites)."""
     for d in range(y.shape[0]):
         v = y[d]
         if not math.isfinite(v):
@@ -390,7 +397,7 @@ def _check(y, bound):
     return STATUS_OK
 
 
-@njit(**INLINE_FLAGS)
+@njit(**INNER_FLAGS)
 def _settled(y, n_used, ring, hist, counts, max_period, settle, min_transient, tol):
     """Adaptive transient test after period ``n_used``: has the section settled on a period?
 
@@ -399,6 +406,9 @@ def _settled(y, n_used, ring, hist, counts, max_period, settle, min_transient, t
     distance m periods apart is not still shrinking (it is >= 90 % of its largest value over the
     last ``settle`` periods). Without the second rule a response still converging to period 1
     through an alternating (multiplier near -1) approach looks settled on period 2 first.
+
+    Once per transient period, so compiled once and called rather than IR-inlined into the
+    driver (whose inlining copies every inlined body again).
     """
     dim = y.shape[0]
     n_ring = max_period + 1
@@ -440,7 +450,7 @@ def _settled(y, n_used, ring, hist, counts, max_period, settle, min_transient, t
     return False
 
 
-@njit(**NJIT_FLAGS)
+@njit(**INNER_FLAGS)
 def _renormalize(y, yp, d0):
     """Put ``yp`` back at distance ``d0`` from ``y`` along their separation (along the
     diagonal when that is zero or not finite); the log of the separation's growth over
@@ -448,7 +458,8 @@ def _renormalize(y, yp, d0):
     dim = y.shape[0]
     dist = 0.0
     for d in range(dim):
-        dist += (yp[d] - y[d]) ** 2
+        diff = yp[d] - y[d]
+        dist += diff * diff  # not ** 2: that compiles numba's int_power, with the same result
     dist = math.sqrt(dist)
     if dist > 0.0 and math.isfinite(dist):
         for d in range(dim):
@@ -514,7 +525,7 @@ def _sample(model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on
     return st
 
 
-@njit(**NJIT_FLAGS)
+@njit(**NJIT_FLAGS, no_cfunc_wrapper=True)
 def _integrate_chunk(inp, y_start, order, source, ks, out):
     """Integrate every point of a chunk: ``inp`` a :class:`PointInputs`, ``ks`` the
     :class:`KernelSettings`, ``out`` the :class:`KernelOutputs` it fills; see
@@ -544,8 +555,10 @@ def _integrate_chunk(inp, y_start, order, source, ks, out):
     work = np.empty((6, tables.shape[2]))
     acc = np.empty(N_STATS)
     ring = np.empty((ks.max_period + 1, dim))
-    hist = np.empty((ks.settle + 1, ks.max_period + 1))
-    counts = np.zeros(ks.max_period + 1, dtype=np.int64)
+    # the repeat counts of _settled are the extra last row of hist (whole numbers in floats,
+    # exact; cleared by _transient): no np.zeros or integer np.empty to compile
+    hist = np.empty((ks.settle + 2, ks.max_period + 1))
+    counts = hist[ks.settle + 1]
     on = n_points >= 0  # True and False as plain bools (literals would compile _period twice)
     off = n_points < 0
     per_window = spp // ks.stride  # m0 of _period always a product: an int64, never a literal
