@@ -41,7 +41,7 @@ def lag_distances(sections: np.ndarray, max_lag: int, lo: int, hi: int) -> np.nd
     """``out[p, n - 1]`` = max over samples k in [lo, hi) and components of
     ``|sections[p, k] - sections[p, k - n]|``, n = 1 .. max_lag (NaN if any term is NaN, as
     numpy's max); ``lo >= max_lag``. Plain numpy (:mod:`workers._lags`)."""
-    from ._lags import _lag_distances  # numba, on first use
+    from ._lags import _lag_distances
 
     return _lag_distances(np.ascontiguousarray(sections, dtype=np.float64), int(max_lag),
                           int(lo), int(hi))
