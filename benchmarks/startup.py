@@ -287,7 +287,7 @@ def main() -> None:
     keys += [(f"{label}, wall (s)", label) for label in commands]
     keys += [("first stored chunk, cold cache (s)", "first_chunk_cold"),
              ("first stored chunk, warm cache (s)", "first_chunk_warm"),
-             ("kernel, ms of CPU per default point", "kernel_ms")]
+             ("kernel, ms of CPU per point (15e310f defaults)", "kernel_ms")]
     for label, key in keys:
         if key not in res["new"]:
             continue
