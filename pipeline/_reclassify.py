@@ -3,8 +3,9 @@
 Which thresholds can be re-applied exactly (the result equals a fresh run of the spec with the
 new thresholds, value for value):
 
-* ``lle_zero_tolerance``, ``lle_sigmas``, ``marginal_sigmas``: they decide only the label of
-  the aperiodic points (stored ``period`` 0, not unbounded) from the stored ``lle`` and
+* ``lle_zero_tolerance``, ``lle_sigmas``, ``marginal_sigmas``, ``marginal_wide_error``: they
+  decide only the label (and status) of the aperiodic points (stored ``period`` 0, not
+  unbounded) from the stored ``lle`` and
   ``lle_error``; the periodic, subharmonic and unbounded labels (and ``unsettled``: a period
   found only at the loose tolerance) do not depend on them. This holds with ``converge = false``;
   with ``converge`` on the label of every window also decides how long a point is integrated
@@ -43,7 +44,7 @@ from ._settings_text import parse_setting
 __all__ = ["reclassify", "REAPPLIED", "REFUSED"]
 
 #: Thresholds re-applied from the stored metrics (the LLE ones need ``converge = false``).
-LLE_THRESHOLDS = ("lle_zero_tolerance", "lle_sigmas", "marginal_sigmas")
+LLE_THRESHOLDS = ("lle_zero_tolerance", "lle_sigmas", "marginal_sigmas", "marginal_wide_error")
 REAPPLIED = (*LLE_THRESHOLDS, *HYSTERESIS_ONLY, "shrink_ratio")
 #: Thresholds that cannot be re-applied from stored data, and why.
 REFUSED = {

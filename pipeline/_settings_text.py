@@ -57,7 +57,8 @@ def parse_setting(cls: type, name: str, value: Any) -> Any:
         return kind(text)
     except ValueError:
         shown = {f.name: f.type for f in dataclasses.fields(cls)}[name]
-        raise InputError(f"{name}={value!r} is not a valid {shown}") from None
+        fix = "; use true or false (also 1/0, yes/no, on/off)" if kind is bool else ""
+        raise InputError(f"{name}={value!r} is not a valid {shown}{fix}") from None
 
 
 def settings_from_text(values: dict[str, Any]) -> tuple[dict[str, Any], Integration,

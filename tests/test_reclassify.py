@@ -101,6 +101,26 @@ def test_reclassify_equals_a_fresh_run_and_resumes(cluster, tmp_path, fresh, cap
         store).fingerprint
 
 
+def test_reclassify_marginal_wide_error_equals_a_fresh_run(cluster, tmp_path, fresh):
+    """The wide-error status test is re-applied from the stored LLE and error bar, both ways:
+    equal to a fresh run with it off (2 quasi-periodic labels of this grid rest on a wide
+    error bar), and back to the stored run."""
+    before = fresh[0]
+    truth_store = tmp_path / "t.zarr"
+    run(spec(truth_store, marginal_wide_error=False), cluster)
+    truth = stored(truth_store, "chaos")
+    assert np.sum(before["status"] != truth["status"]) == 2
+    assert np.array_equal(before["regime"], truth["regime"])
+    store = tmp_path / "w.zarr"
+    run(spec(store), cluster)
+    summary = reclassify(store, "chaos", marginal_wide_error="false")
+    assert summary["points_relabelled"] == 2
+    assert_equal_values(stored(store, "chaos"), truth)
+    assert run(spec(store, marginal_wide_error=False), cluster).chunks_submitted == 0
+    reclassify(store, "chaos", marginal_wide_error=True)
+    assert_equal_values(stored(store, "chaos"), before)
+
+
 def test_interrupted_reclassify_is_completed_by_a_rerun(cluster, tmp_path, fresh, monkeypatch):
     import pipeline._reclassify as mod
 
@@ -150,6 +170,8 @@ def test_reclassify_refuses_what_stored_data_cannot_give(cluster, tmp_path, caps
     assert "--overwrite" in err
     for bad, text in [("steps_per_period=64", "'steps_per_period' is not a classifier threshold"),
                       ("lle_sigmas=x", "lle_sigmas='x' is not a valid float"),
+                      ("marginal_wide_error=maybe", "marginal_wide_error='maybe' is not a valid "
+                       "bool; use true or false"),
                       ("lle_sigmas", "is not NAME=VALUE")]:
         assert main(["reclassify", str(store), "--sweep", "chaos", "--set", bad]) == 2
         assert text in capsys.readouterr().err
