@@ -123,8 +123,10 @@ def main(argv=None) -> int:
                                           spectrum_samples_per_period=16)
     else:
         sizes, grid, repeats = SIZES, (4, 64), max(1, args.repeats)
-        integration = workers.Integration(transient_periods=100, sample_periods=64,
-                                          max_period=16)
+        # the reduced periods of the previous defaults (256 steps), in one fixed window
+        integration = workers.Integration(steps_per_period=256, transient_periods=100,
+                                          sample_periods=64, max_period=16, converge=False,
+                                          adaptive_transient=False)
     points = _points(*grid)
     n = grid[0] * grid[1]
     with ForeignCPU() as foreign:

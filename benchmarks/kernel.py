@@ -152,8 +152,11 @@ def main(argv: list[str] | None = None) -> int:
     else:
         steps, transient, samples, max_period, chunk = 256, 500, 256, 32, 64
         baseline_omegas, naive_omegas = (0.9, 1.5), (0.9,)
+    # fixed lengths, as the scipy baselines run them (no convergence windows, no adaptive
+    # transient): the previous defaults' protocol, whatever the defaults are now
     integration = workers.Integration(steps_per_period=steps, transient_periods=transient,
-                                      sample_periods=samples, max_period=max_period, lle=True)
+                                      sample_periods=samples, max_period=max_period, lle=True,
+                                      converge=False, adaptive_transient=False)
     omegas = np.linspace(0.3, 2.5, chunk)
 
     with _common.ForeignCPU() as foreign:

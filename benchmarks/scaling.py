@@ -37,7 +37,10 @@ from _common import ForeignCPU, md_table, parser, wait_quiet, warm_worker, write
 import workers
 from pipeline import SweepSpec, plan_chunks, run_sweep
 
-REDUCED = dict(steps_per_period=256, transient_periods=100, sample_periods=64, max_period=16)
+#: one fixed window (no convergence windows, no adaptive transient): a quarter of the
+#: previous defaults' periods, whatever the defaults are now
+REDUCED = dict(steps_per_period=256, transient_periods=100, sample_periods=64, max_period=16,
+               converge=False, adaptive_transient=False)
 SMOKE = dict(steps_per_period=32, transient_periods=8, sample_periods=16, max_period=4,
              spectrum_samples_per_period=16)
 
