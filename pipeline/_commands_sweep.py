@@ -202,10 +202,11 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "reclassify", help="re-label a stored sweep with new classifier thresholds",
         description="Re-apply classifier thresholds to a stored sweep from its stored metrics, "
-        "without recomputing: lle_zero_tolerance, lle_sigmas, marginal_sigmas (sweeps with "
-        "converge = false), jump_threshold, coexistence_tolerance. Writes the new regime and "
-        "status, then the new thresholds and fingerprint, so that the spec with the new "
-        "values resumes the sweep. Interrupted, rerun the same command to complete it.")
+        "without recomputing: lle_zero_tolerance, lle_sigmas, marginal_sigmas, "
+        "marginal_wide_error (sweeps with converge = false), jump_threshold, "
+        "coexistence_tolerance. Writes the new regime and status, then the new thresholds "
+        "and fingerprint, so that the spec with the new values resumes the sweep. "
+        "Interrupted, rerun the same command to complete it.")
     p.add_argument("store", metavar="STORE", help="the zarr store")
     p.add_argument("--sweep", required=True, metavar="NAME", help="the sweep")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",

@@ -10,7 +10,7 @@ call: the first process compiles and writes the cache; the others wait and then 
 
 Everything a sweep needs is one signature of :func:`workers._kernel._integrate_chunk` (the
 driver passes every argument with one fixed type) and its callees, which are compiled with
-it (the window analysis' lag distances, :mod:`workers._lags`, are plain numpy); :func:`warmup`
+it (the window analysis is plain numpy); :func:`warmup`
 (``gearatlas warmup``) compiles them ahead of time.
 """
 

@@ -40,11 +40,17 @@ N_LINES = 5
 def lag_distances(sections: np.ndarray, max_lag: int, lo: int, hi: int) -> np.ndarray:
     """``out[p, n - 1]`` = max over samples k in [lo, hi) and components of
     ``|sections[p, k] - sections[p, k - n]|``, n = 1 .. max_lag (NaN if any term is NaN, as
-    numpy's max); ``lo >= max_lag``. Plain numpy (:mod:`workers._lags`)."""
-    from ._lags import _lag_distances
-
-    return _lag_distances(np.ascontiguousarray(sections, dtype=np.float64), int(max_lag),
-                          int(lo), int(hi))
+    numpy's max; -inf for an empty range); ``sections`` (points, samples, dim),
+    ``lo >= max_lag``. One vectorised numpy pass per lag over all points of a call."""
+    sections = np.asarray(sections, dtype=np.float64)
+    out = np.full((sections.shape[0], max_lag), -np.inf)
+    if hi <= lo or sections.shape[2] == 0:
+        return out
+    window = sections[:, lo:hi]
+    with np.errstate(invalid="ignore"):  # inf - inf: NaN, which propagates as in numpy's max
+        for n in range(1, max_lag + 1):
+            out[:, n - 1] = np.abs(window - sections[:, lo - n:hi - n]).max(axis=(1, 2))
+    return out
 
 
 def period_distances(sections: np.ndarray, max_period: int) -> tuple[np.ndarray, np.ndarray]:

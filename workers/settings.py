@@ -17,6 +17,11 @@ def _check_int(name: str, value: Any, lo: int) -> None:
         raise InputError(f"{name}={value!r} must be an integer >= {lo}")
 
 
+def _check_bool(name: str, value: Any) -> None:
+    if not isinstance(value, bool):
+        raise InputError(f"{name}={value!r} must be true or false")
+
+
 def _check_float(name: str, value: Any, *, positive: bool = True) -> None:
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     if not ok or (positive and not value > 0) or (not positive and value < 0):
@@ -108,8 +113,7 @@ class Integration:
                 f"spectrum_samples_per_period={self.spectrum_samples_per_period!r} must divide "
                 f"steps_per_period={self.steps_per_period!r}")
         for name in ("lle", "adaptive_transient", "converge"):
-            if not isinstance(getattr(self, name), bool):
-                raise InputError(f"{name}={getattr(self, name)!r} must be true or false")
+            _check_bool(name, getattr(self, name))
         _check_float("lle_perturbation", self.lle_perturbation)
         _check_int("settle_periods", self.settle_periods, 1)
         _check_int("min_transient_periods", self.min_transient_periods, 0)
@@ -149,8 +153,8 @@ class Thresholds:
         A state component beyond this (dimensionless, half-backlash units) is ``unbounded``.
     marginal_sigmas : float
         An aperiodic label whose LLE is within this many error bars of the classifier's
-        decision boundary gets status
-        ``lle_marginal`` (0 turns this test and ``marginal_wide_error`` off).
+        decision boundary gets status ``lle_marginal`` (0 turns this test and
+        ``marginal_wide_error`` off).
     marginal_wide_error : bool
         A quasiperiodic label whose margin is its error bar (``lle_sigmas * lle_error >
         lle_zero_tolerance``) gets status ``lle_marginal``: the exponent is too uncertain to
@@ -185,11 +189,9 @@ class Thresholds:
     def __post_init__(self):
         for f in fields(self):
             if f.name == "marginal_wide_error":
-                if not isinstance(self.marginal_wide_error, bool):
-                    raise InputError(f"marginal_wide_error={self.marginal_wide_error!r} must be "
-                                     "true or false")
-                continue
-            _check_float(f.name, getattr(self, f.name), positive=f.name != "marginal_sigmas")
+                _check_bool(f.name, self.marginal_wide_error)
+            else:
+                _check_float(f.name, getattr(self, f.name), positive=f.name != "marginal_sigmas")
         if self.loose_period_tolerance < self.period_tolerance:
             raise InputError(
                 f"loose_period_tolerance={self.loose_period_tolerance!r} must be >= "
