@@ -2,11 +2,13 @@
 
 Issue 5: "the same sweep on 1 and 2 workers: speed-up >= 1.8x; end-to-end sweep throughput
 (dask + zarr included) >= 90% of the workers x single-core kernel throughput". Measured side by
-side in one run, interleaved (every configuration once per round, several rounds, the best of
-each kept), for two sweeps of the default ``gear6dof`` model: one at the default integration
-settings, what a user runs (the scaling sweep proper; it also gives the per-point cost and the
-store size that the README's 1000 x 1000 arithmetic uses), and one with reduced periods, whose
-points cost a quarter as much, so that the per-task work of dask and zarr weighs four times more:
+side in one run, interleaved (every configuration once per round, several rounds; the tables
+keep the best of each, and the verdict also gives every ratio round by round, from the runs of
+one round, as the median and range over the rounds), for two sweeps of the default
+``gear6dof`` model: one at the default integration settings, what a user runs (the scaling
+sweep proper; it also gives the per-point cost and the store size that the README's
+1000 x 1000 arithmetic uses), and one with reduced periods, whose points cost a quarter as
+much, so that the per-task work of dask and zarr weighs four times more:
 
 - kernel: ``workers.run_chunk`` on the sweep's own chunks, one after another in one bare
   process (numba warm, no dask, no zarr, the other core idle): the single-core kernel
@@ -156,8 +158,21 @@ def kernel_pair_seconds(spec: SweepSpec, pool) -> float:
     return time.perf_counter() - t0
 
 
+def _round_ratios(rounds: list[dict]) -> dict:
+    """Per-round ratios (each from the runs of one round, minutes apart at most): the
+    speed-up 1 -> 2 workers and the throughput of N workers over N x the kernel's; the
+    median, min and max of each over the rounds."""
+    def stat(values):
+        return float(np.median(values)), float(min(values)), float(max(values))
+
+    return {"speedup": stat([r[1] / r[2] for r in rounds]),
+            "efficiency_1": stat([r["kernel"] / r[1] for r in rounds]),
+            "efficiency_2": stat([r["kernel"] / (2 * r[2]) for r in rounds]),
+            "pair_efficiency": stat([r["kernel"] / (2 * r["pair"]) for r in rounds])}
+
+
 def _case_table(name: str, n_points: int, best: dict, compute: dict, client_cpu: dict,
-                cold: dict) -> tuple[str, dict]:
+                cold: dict, rounds: list[dict]) -> tuple[str, dict]:
     kern_rate = n_points / best["kernel"]
     pair_rate = n_points / best["pair"]
     rate = {n: n_points / best[n] for n in (1, 2)}
@@ -188,6 +203,18 @@ def _case_table(name: str, n_points: int, best: dict, compute: dict, client_cpu:
         f"throughput (target >= 90 %); on 1 worker {100 * eff[1]:.1f} %. Two bare kernel "
         f"processes reach {best['kernel'] / best['pair']:.2f}x on this machine; the pipeline "
         f"on 2 workers reaches {100 * rate[2] / pair_rate:.1f} % of that.")
+    rr = _round_ratios(rounds)
+
+    def cell(key, pct=True):
+        m, lo, hi = rr[key]
+        return (f"{100 * m:.1f} % ({100 * lo:.1f}-{100 * hi:.1f})" if pct
+                else f"{m:.2f}x ({lo:.2f}-{hi:.2f})")
+
+    verdict += (
+        f" Round by round (each ratio from the runs of one round; median and range of "
+        f"{len(rounds)} rounds): speed-up {cell('speedup', pct=False)}, throughput on 2 "
+        f"workers {cell('efficiency_2')} of 2 x the kernel, on 1 worker "
+        f"{cell('efficiency_1')}, two bare processes {cell('pair_efficiency')}.")
     figures = {
         "points": n_points, "kernel_points_per_s": kern_rate,
         "kernel_pair_points_per_s": pair_rate,
@@ -198,6 +225,7 @@ def _case_table(name: str, n_points: int, best: dict, compute: dict, client_cpu:
         "cold_seconds": cold,
         "kernel_ms_per_point": 1e3 / kern_rate,
         "pipeline_core_ms_per_point_2": 2e3 / rate[2],
+        "round_ratios": rr, "rounds": [{str(k): v for k, v in r.items()} for r in rounds],
     }
     return table + "\n\n" + verdict, figures
 
@@ -212,7 +240,8 @@ def main(argv=None) -> int:
     from concurrent.futures import ProcessPoolExecutor
 
     p = parser(__doc__.splitlines()[0])
-    p.add_argument("--repeats", type=int, default=3, help="interleaved rounds (best kept)")
+    p.add_argument("--repeats", type=int, default=3,
+                   help="interleaved rounds (best kept, and per-round ratios)")
     args = p.parse_args(argv)
     started = time.time()
     busy = wait_quiet(args.wait_quiet) if args.wait_quiet > 0 else None
@@ -227,6 +256,7 @@ def main(argv=None) -> int:
     tmp = tempfile.mkdtemp(prefix="gearatlas-bench-")
     inf = float("inf")
     best = {c: {"kernel": inf, "pair": inf, 1: inf, 2: inf} for c in cases}
+    rounds = {c: [] for c in cases}  # per round: {"kernel": s, "pair": s, 1: s, 2: s}
     client_cpu = {c: {} for c in cases}
     compute = {c: {} for c in cases}
     heads = {}
@@ -252,13 +282,17 @@ def main(argv=None) -> int:
                 for r in range(repeats):
                     for case, probe in probes.items():
                         b = best[case]
-                        b["kernel"] = min(b["kernel"], kernel_seconds(probe, pool))
-                        b["pair"] = min(b["pair"], kernel_pair_seconds(probe, pool))
+                        this = {"kernel": kernel_seconds(probe, pool),
+                                "pair": kernel_pair_seconds(probe, pool)}
+                        b["kernel"] = min(b["kernel"], this["kernel"])
+                        b["pair"] = min(b["pair"], this["pair"])
                         for n in (1, 2):
                             sec, cpu, comp, heads[case] = timed_sweep(
                                 spec_of(case, f"w{n}r{r}"), clusters[n])
+                            this[n] = sec
                             if sec < b[n]:
                                 b[n], client_cpu[case][n], compute[case][n] = sec, cpu, comp
+                        rounds[case].append(this)
             finally:
                 pool.shutdown()
                 for n in sorted(clusters, reverse=True):  # LIFO: each restores the log level
@@ -281,7 +315,7 @@ def main(argv=None) -> int:
     sections, figures = [], {"store": sizes}
     for case, probe in probes.items():
         body, fig = _case_table(case, probe.size, best[case], compute[case], client_cpu[case],
-                                cold if case == "reduced" else {})
+                                cold if case == "reduced" else {}, rounds[case])
         figures[case] = fig
         shape, chunks, _ = cases[case]
         title = {"default": "Default integration settings (the scaling sweep)",
