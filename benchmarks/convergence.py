@@ -38,7 +38,9 @@ at another step than the reference's is also compared with the long reference at
 (the same trajectory from x0, only longer): the disagreement that is the run's length alone.
 The reference's LLE (1024 periods) scatters by about 5 % itself, as much as the difference it
 is meant to measure; ``--lle-reference`` (default 4096 sampled periods, the reference's run
-otherwise) gives a second, tighter yardstick for the LLE.
+otherwise) gives a second, tighter yardstick for the LLE. A line per grid counts the labels that
+a grid-neighbour check would flag (a label unlike each of its neighbours) and how many of the
+differing labels are among them.
 
 The reference of a grid is cached in ``--cache`` (default ``/tmp/gearatlas-convergence``),
 keyed by the grid, the reference settings and the source of ``workers``, so that repeated
@@ -191,6 +193,23 @@ def run_grid(pool, grid: dict, integ: dict, thr: dict | None = None) -> tuple[di
     return res, sum(o[1] for o in out)
 
 
+def lone_labels(regime: np.ndarray, rows_too: bool) -> np.ndarray:
+    """Points whose label differs from each of their neighbours along mesh_frequency (and, with
+    ``rows_too``, along the row axis too): the labels a grid-neighbour check would flag."""
+    lone = np.ones(regime.shape, dtype=bool)
+    axes = (0, 1) if rows_too else (1,)
+    for axis in axes:
+        n = regime.shape[axis]
+        for shift in (-1, 1):
+            other = np.roll(regime, shift, axis=axis)
+            differs = other != regime
+            edge = [slice(None)] * 2
+            edge[axis] = 0 if shift == 1 else n - 1  # no neighbour there: not a match
+            differs[tuple(edge)] = True
+            lone &= differs
+    return lone
+
+
 def compare(ref: dict, new: dict, robust: np.ndarray | None = None,
             lle_ref: dict | None = None) -> dict:
     """``new`` against ``ref``; ``robust``: a mask of the points also counted apart;
@@ -225,6 +244,10 @@ def compare(ref: dict, new: dict, robust: np.ndarray | None = None,
     def q(x, p):
         return float(np.percentile(x, p)) if x.size else float("nan")
 
+    lone = {k: lone_labels(new["regime"], rows_too=k == "all").ravel() for k in ("f", "all")}
+    extra.update(lone_f=int(lone["f"].sum()), lone_f_wrong=int((lone["f"] & wrong).sum()),
+                 lone_all=int(lone["all"].sum()),
+                 lone_all_wrong=int((lone["all"] & wrong).sum()))
     return dict(points=int(a.size), agreement=float((~wrong).mean()), wrong=int(wrong.sum()),
                 wrong_flagged=int((status[wrong] != 0).sum()),
                 not_ok=int((status != 0).sum()),
@@ -412,6 +435,11 @@ def main() -> None:
                                f"{comp[name]['orbit_mean_abs_median']:.1e} / "
                                f"{comp[name]['orbit_mean_abs_max']:.1e}"]
                               for name, _, _ in runs]) + "\n\n")
+            body += (f"Grid neighbours as a flag (the defaults): {c_new['lone_f']} labels "
+                     f"differ from both mesh-frequency neighbours, {c_new['lone_f_wrong']} of "
+                     f"the {c_new['wrong']} that differ from the reference among them; "
+                     f"{c_new['lone_all']} differ from all their neighbours, "
+                     f"{c_new['lone_all_wrong']} of the {c_new['wrong']} among them.\n\n")
             body += ("Defaults against the reference (rows: reference label, columns: "
                      "defaults):\n\n" + confusion_table(c_new["confusion"]))
             body += ("\n\nPrevious defaults against the reference:\n\n"

@@ -69,6 +69,12 @@ def test_scaling_table(results):
     assert fig["store"]["default"]["raw"] == 64 + 16 * 8 + 2 * 5 * 8 + 2 * 10 * 8
     assert fig["store"]["default"]["points"] == 2 * 4
     assert md.count("| pipeline, warm cluster of 2 | 2 |") == 3  # one table per sweep
+    # the per-round ratios, from the runs of one round (one round in a smoke run)
+    rr = fig["default"]["round_ratios"]
+    (r,) = fig["default"]["rounds"]
+    assert rr["speedup"][0] == pytest.approx(r["1"] / r["2"])
+    assert rr["efficiency_2"][0] == pytest.approx(r["kernel"] / (2 * r["2"]))
+    assert md.count("Round by round") == 3
     assert "## Store size" in md
 
 
@@ -108,6 +114,45 @@ def test_convergence_table(tmp_path):
             c = g[side]
             assert sum(map(sum, c["confusion"])) == c["points"]  # every point counted once
             assert c["wrong"] == c["points"] - sum(c["confusion"][i][i] for i in range(5))
+            # unlike all four neighbours is a subset of unlike both frequency neighbours
+            assert c["lone_all"] <= c["lone_f"] and c["lone_all_wrong"] <= c["lone_f_wrong"]
+            assert c["lone_f_wrong"] <= c["wrong"]
+    assert md.count("Grid neighbours as a flag") == 3
+
+
+def test_lone_labels():
+    sys.path.insert(0, str(BENCH))
+    import numpy as np
+    from convergence import lone_labels
+
+    regime = np.array([[0, 0, 1, 0],
+                       [2, 1, 1, 0],
+                       [2, 2, 0, 3]])
+    # unlike both frequency neighbours (an edge point has one): by hand
+    along = np.array([[False, False, True, True],
+                      [True, False, False, True],
+                      [False, False, True, True]])
+    assert (lone_labels(regime, rows_too=False) == along).all()
+    # unlike the row neighbours too
+    assert (lone_labels(regime, rows_too=True) == np.array(
+        [[False, False, False, False],
+         [False, False, False, False],
+         [False, False, True, True]])).all()
+
+
+def test_worker_vs_bare_table(tmp_path):
+    _run("worker_vs_bare.py", tmp_path)
+    md, doc = _doc(tmp_path, "worker_vs_bare")
+    fig = doc["figures"]
+    assert fig["points"] == 2 * 8 and fig["chunks"] == 2
+    for key in ("same", "fresh"):
+        (pair,) = fig[key]["pairs"]
+        assert fig[key]["ratios"] == [pytest.approx(pair["worker"][0] / pair["bare"][0])]
+    assert "## Fresh processes every round" in md
+    (layers,) = fig["layers"]  # bare, one task, a task per chunk, run_sweep: one round
+    assert layers["bare"] == pytest.approx(fig["same"]["pairs"][0]["bare"][0])
+    assert layers["sweep"] > 0 and 0 < layers["tasks_in_task"]
+    assert "each layer of the pipeline" in md
 
 
 def test_convergence_candidate(tmp_path):
