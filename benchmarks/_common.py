@@ -19,6 +19,7 @@ import json
 import os
 import platform
 import shlex
+import statistics
 import sys
 import threading
 import time
@@ -296,6 +297,11 @@ class PeakRSS:
         self._stop.set()
         self._thread.join()
         self.peak = max(self.peak, self._proc.memory_info().rss)
+
+
+def median_range(values: Sequence[float]) -> tuple[float, float, float]:
+    """(median, min, max) of ``values``: how every interleaved ratio here is reported."""
+    return float(statistics.median(values)), float(min(values)), float(max(values))
 
 
 def best_of(repeats: int, fn: Callable[[], Any]) -> tuple[float, Any]:

@@ -34,7 +34,15 @@ import tempfile
 import time
 
 import numpy as np
-from _common import ForeignCPU, md_table, parser, wait_quiet, warm_worker, write_results
+from _common import (
+    ForeignCPU,
+    md_table,
+    median_range,
+    parser,
+    wait_quiet,
+    warm_worker,
+    write_results,
+)
 
 import workers
 from pipeline import SweepSpec, plan_chunks, run_sweep
@@ -162,13 +170,10 @@ def _round_ratios(rounds: list[dict]) -> dict:
     """Per-round ratios (each from the runs of one round, minutes apart at most): the
     speed-up 1 -> 2 workers and the throughput of N workers over N x the kernel's; the
     median, min and max of each over the rounds."""
-    def stat(values):
-        return float(np.median(values)), float(min(values)), float(max(values))
-
-    return {"speedup": stat([r[1] / r[2] for r in rounds]),
-            "efficiency_1": stat([r["kernel"] / r[1] for r in rounds]),
-            "efficiency_2": stat([r["kernel"] / (2 * r[2]) for r in rounds]),
-            "pair_efficiency": stat([r["kernel"] / (2 * r["pair"]) for r in rounds])}
+    return {"speedup": median_range([r[1] / r[2] for r in rounds]),
+            "efficiency_1": median_range([r["kernel"] / r[1] for r in rounds]),
+            "efficiency_2": median_range([r["kernel"] / (2 * r[2]) for r in rounds]),
+            "pair_efficiency": median_range([r["kernel"] / (2 * r["pair"]) for r in rounds])}
 
 
 def _case_table(name: str, n_points: int, best: dict, compute: dict, client_cpu: dict,

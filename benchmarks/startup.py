@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import json
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -194,14 +193,10 @@ def _make_store(tmp: Path, cache: Path | None) -> Path:
     return tmp / "small.zarr"
 
 
-def _stats(values: list[float]) -> tuple[float, float, float]:
-    return statistics.median(values), min(values), max(values)
-
-
 def _cell(values: list[float], digits: int = 3) -> str:
     if not values:
         return "-"
-    med, lo, hi = _stats(values)
+    med, lo, hi = C.median_range(values)
     if len(values) == 1:
         return C.fmt(med, digits)
     return f"{C.fmt(med, digits)} ({C.fmt(lo, digits)}-{C.fmt(hi, digits)})"

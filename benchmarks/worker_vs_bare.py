@@ -34,10 +34,10 @@ Writes ``benchmarks/results/worker_vs_bare.md`` and ``.json`` (see ``_common.py`
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 import os
 import shutil
-import statistics
 import sys
 import tempfile
 import time
@@ -48,76 +48,61 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import _common as C  # noqa: E402
+from scaling import make_spec  # noqa: E402
 
-#: (rows, frequencies, chunk rows, chunk frequencies, Integration overrides)
-FULL = (16, 128, 8, 16, {})
-SMOKE = (2, 8, 2, 4, dict(steps_per_period=32, transient_periods=8, sample_periods=16,
-                          max_period=4, spectrum_samples_per_period=16, converge=False))
+from pipeline import SweepSpec, plan_chunks, run_sweep  # noqa: E402
+
+#: (grid shape, chunk shape, Integration overrides) of the sweep (``scaling.make_spec``)
+FULL = ((16, 128), (8, 16), {})
+SMOKE = ((2, 8), (2, 4), dict(steps_per_period=32, transient_periods=8, sample_periods=16,
+                              max_period=4, spectrum_samples_per_period=16, converge=False))
 
 
-def all_chunks(grid: tuple) -> tuple[float, float]:
-    """Task body: run_chunk on every chunk of ``grid`` in turn, numba warm; (wall seconds,
-    CPU seconds of this thread)."""
-    import numpy as np
+def all_chunks(spec: SweepSpec) -> tuple[float, float]:
+    """Task body: run_chunk on every chunk of ``spec`` (``pipeline.plan_chunks``, the
+    pipeline's own chunks) in turn, numba warm; (wall seconds, CPU seconds of this thread)."""
+    from workers import run_chunk
 
-    from workers import Integration, run_chunk
-
-    n_rows, n_freq, c_rows, c_freq, integ = grid
-    integration = Integration(**integ)
-    k = np.geomspace(1e8, 1e10, n_rows)
-    f = np.linspace(0.3, 2.5, n_freq)
-    run_chunk("gear6dof", None, {"support_stiffness": k[:1, None],
-                                 "mesh_frequency": f[None, :1]}, integration=integration)
+    varyings = [c.varying() for c in plan_chunks(spec)]
+    first = {k: v[:1, :1] for k, v in varyings[0].items()}
+    run_chunk(spec.model, spec.resolved_params, first, integration=spec.integration,
+              thresholds=spec.thresholds)
     wall, cpu = time.perf_counter(), time.thread_time()
-    for i in range(0, n_rows, c_rows):
-        for j in range(0, n_freq, c_freq):
-            run_chunk("gear6dof", None, {"support_stiffness": k[i:i + c_rows, None],
-                                         "mesh_frequency": f[None, j:j + c_freq]},
-                      integration=integration)
+    for v in varyings:
+        run_chunk(spec.model, spec.resolved_params, v, integration=spec.integration,
+                  thresholds=spec.thresholds)
     return time.perf_counter() - wall, time.thread_time() - cpu
 
 
-def one_chunk(grid: tuple, i: int, j: int):
-    """Task body: run_chunk on the chunk at row ``i``, frequency ``j`` of ``grid``; (its
-    result, the wall seconds of the call)."""
-    import numpy as np
+def one_chunk(spec: SweepSpec, varying: dict):
+    """Task body: run_chunk on one chunk of ``spec``; (its result, the wall seconds of the
+    call)."""
+    from workers import run_chunk
 
-    from workers import Integration, run_chunk
-
-    n_rows, n_freq, c_rows, c_freq, integ = grid
-    k = np.geomspace(1e8, 1e10, n_rows)
-    f = np.linspace(0.3, 2.5, n_freq)
     wall = time.perf_counter()
-    result = run_chunk("gear6dof", None, {"support_stiffness": k[i:i + c_rows, None],
-                                          "mesh_frequency": f[None, j:j + c_freq]},
-                       integration=Integration(**integ))
+    result = run_chunk(spec.model, spec.resolved_params, varying, integration=spec.integration,
+                       thresholds=spec.thresholds)
     return result, time.perf_counter() - wall
 
 
-def chunk_tasks(client, grid: tuple) -> tuple[float, float]:
+def chunk_tasks(client, spec: SweepSpec) -> tuple[float, float]:
     """One task per chunk, all submitted at once, results gathered as they complete (as the
     pipeline does, without the store); (wall seconds, summed in-task seconds)."""
     from distributed import as_completed
 
-    n_rows, n_freq, c_rows, c_freq, _ = grid
     wall = time.perf_counter()
-    futures = [client.submit(one_chunk, grid, i, j, pure=False)
-               for i in range(0, n_rows, c_rows) for j in range(0, n_freq, c_freq)]
+    futures = [client.submit(one_chunk, spec, c.varying(), pure=False)
+               for c in plan_chunks(spec)]
     in_task = sum(f.result()[1] for f in as_completed(futures))
     return time.perf_counter() - wall, in_task
 
 
-def sweep(client, grid: tuple, store: str) -> tuple[float, float]:
-    """The same chunks through ``pipeline.run_sweep`` on the client's cluster into a new
-    store; (run_sweep's wall seconds, its client's CPU seconds)."""
-    from scaling import make_spec
-
-    from pipeline import run_sweep
-
-    n_rows, n_freq, c_rows, c_freq, integ = grid
-    spec = make_spec("worker-vs-bare", store, (n_rows, n_freq), (c_rows, c_freq), integ)
+def sweep(client, spec: SweepSpec, store: str) -> tuple[float, float]:
+    """``spec`` through ``pipeline.run_sweep`` on the client's cluster into the new store
+    ``store``; (run_sweep's wall seconds, its client's CPU seconds)."""
     cpu = time.process_time()
-    summary = run_sweep(spec, scheduler=client.scheduler.address, progress=False, report=False)
+    summary = run_sweep(dataclasses.replace(spec, store=store), scheduler=client.scheduler.address,
+                        progress=False, report=False)
     if not summary.complete:
         raise RuntimeError(summary.message())
     return summary.seconds, time.process_time() - cpu
@@ -128,7 +113,8 @@ def _pool() -> ProcessPoolExecutor:
 
 
 def _stat(values: list[float]) -> str:
-    return f"{statistics.median(values):.3f} ({min(values):.3f}-{max(values):.3f})"
+    med, lo, hi = C.median_range(values)
+    return f"{med:.3f} ({lo:.3f}-{hi:.3f})"
 
 
 def main() -> None:
@@ -142,26 +128,27 @@ def main() -> None:
     started = time.time()
     if args.wait_quiet:
         C.wait_quiet(args.wait_quiet)
-    grid = SMOKE if args.smoke else FULL
+    shape, chunks, integ = SMOKE if args.smoke else FULL
     rounds = 1 if args.smoke else max(1, args.rounds)
     rows: dict[str, list] = {"same": [], "fresh": []}
     steps: list[dict] = []  # per round of the first protocol: the pipeline's layers
     tmp = tempfile.mkdtemp(prefix="gearatlas-wvb-")
+    spec = make_spec("worker-vs-bare", os.path.join(tmp, "warm.zarr"), shape, chunks, integ)
     with C.ForeignCPU() as foreign:
         cluster = local_cluster(1)
         client = Client(cluster)
         try:
             pool = _pool()
             try:
-                pool.submit(all_chunks, grid).result()  # warm both: imports, numba load
-                client.submit(all_chunks, grid, pure=False).result()
-                sweep(client, grid, os.path.join(tmp, "warm.zarr"))
+                pool.submit(all_chunks, spec).result()  # warm both: imports, numba load
+                client.submit(all_chunks, spec, pure=False).result()
+                sweep(client, spec, spec.store)
                 for r in range(rounds):
-                    bare = pool.submit(all_chunks, grid).result()
-                    worker = client.submit(all_chunks, grid, pure=False).result()
+                    bare = pool.submit(all_chunks, spec).result()
+                    worker = client.submit(all_chunks, spec, pure=False).result()
                     rows["same"].append((bare, worker))
-                    tasks = chunk_tasks(client, grid)
-                    run = sweep(client, grid, os.path.join(tmp, f"r{r}.zarr"))
+                    tasks = chunk_tasks(client, spec)
+                    run = sweep(client, spec, os.path.join(tmp, f"r{r}.zarr"))
                     steps.append({"bare": bare[0], "one_task": worker[0], "tasks": tasks[0],
                                   "tasks_in_task": tasks[1], "sweep": run[0],
                                   "sweep_client_cpu": run[1]})
@@ -171,17 +158,17 @@ def main() -> None:
             for _ in range(rounds):
                 client.restart()
                 with _pool() as fresh:
-                    fresh.submit(all_chunks, grid).result()  # warm, then time
-                    bare = fresh.submit(all_chunks, grid).result()
-                client.submit(all_chunks, grid, pure=False).result()
-                worker = client.submit(all_chunks, grid, pure=False).result()
+                    fresh.submit(all_chunks, spec).result()  # warm, then time
+                    bare = fresh.submit(all_chunks, spec).result()
+                client.submit(all_chunks, spec, pure=False).result()
+                worker = client.submit(all_chunks, spec, pure=False).result()
                 rows["fresh"].append((bare, worker))
         finally:
             client.close()
             cluster.close()
 
-    n_points = grid[0] * grid[1]
-    n_chunks = (grid[0] // grid[2]) * (grid[1] // grid[3])
+    n_points = spec.size
+    n_chunks = len(plan_chunks(spec))
     sections, figures = [], {"points": n_points, "chunks": n_chunks, "rounds": rounds}
     titles = {"same": "The same two processes in every round (as scaling.py)",
               "fresh": "Fresh processes every round"}
@@ -199,7 +186,7 @@ def main() -> None:
                    f"the worker was the slower in {above} of {len(ratios)} rounds.")
         sections.append((titles[key], table + "\n\n" + verdict))
         figures[key] = {"ratios": ratios, "cpu_ratios": cpu_ratios,
-                        "median_ratio": statistics.median(ratios),
+                        "median_ratio": C.median_range(ratios)[0],
                         "pairs": [{"bare": list(b), "worker": list(w)} for b, w in pairs]}
     layer_rows = [[r + 1, f"{st['bare']:.2f}", f"{st['one_task']:.2f}",
                    f"{st['tasks']:.2f} ({st['tasks_in_task']:.2f})",
@@ -225,8 +212,8 @@ def main() -> None:
                         "(same processes, each round)", layer_table + "\n\n" + layer_verdict))
     figures["layers"] = steps
     notes = [
-        f"grid: gear6dof defaults, {grid[0]} x {grid[1]} points in {n_chunks} chunks of "
-        f"{grid[2]} x {grid[3]}" + (", reduced integration (smoke)" if args.smoke else
+        f"grid: gear6dof defaults, {shape[0]} x {shape[1]} points in {n_chunks} chunks of "
+        f"{chunks[0]} x {chunks[1]}" + (", reduced integration (smoke)" if args.smoke else
                                     ", default integration"),
         "bare: one spawned ProcessPoolExecutor process; worker: pipeline.run.local_cluster(1) "
         "(one single-threaded worker process with CLUSTER_CONFIG); each call warms numba "
