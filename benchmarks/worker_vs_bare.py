@@ -26,7 +26,7 @@ process's own speed (this machine shows persistent per-process differences of 5-
 
 Usage (from the repository root)::
 
-    python benchmarks/worker_vs_bare.py             # about 8 minutes on 2 cores
+    python benchmarks/worker_vs_bare.py             # about 15 minutes on 2 cores
     python benchmarks/worker_vs_bare.py --smoke     # tiny grid, seconds
 
 Writes ``benchmarks/results/worker_vs_bare.md`` and ``.json`` (see ``_common.py``).
