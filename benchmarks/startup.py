@@ -8,7 +8,8 @@ the ratio new / old.
 
 - **cold compile**: a fresh ``NUMBA_CACHE_DIR``; the first ``workers.run_chunk`` of one
   reduced-length ``gear6dof`` point (what any sweep compiles: the kernel's one signature and
-  its callees), minus that same call once compiled; wall time and the process's CPU time.
+  its callees), minus that same call once compiled; wall time and the CPU time of the process
+  and of its finished children (the compile helper of :mod:`workers._compile`).
 - **CLI latency** (warm numba cache): wall time of ``--help``, ``point --help``,
   ``status --help``, a bad ``--set``, a spec file that does not exist, ``list``, ``status`` and
   ``inspect`` of a small store, and a default ``point --json``.
@@ -51,15 +52,18 @@ REPO = Path(__file__).resolve().parent.parent
 OLD_COMMIT = "15e310f"
 
 COMPILE = """
-import json, sys, time
+import json, resource, sys, time
 import numpy as np
 from workers import Integration, run_chunk
 integ = Integration(steps_per_period=32, transient_periods=20, sample_periods=32,
                     max_period=8, converge=False)
+def children():  # CPU of the finished child processes (a compile helper), seconds
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 def once():
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0, c0 = time.perf_counter(), time.process_time() + children()
     run_chunk("gear6dof", None, {"mesh_frequency": np.array([1.1])}, integration=integ)
-    return time.perf_counter() - t0, time.process_time() - c0
+    return time.perf_counter() - t0, time.process_time() + children() - c0
 first = once()
 again = once()
 print(json.dumps({"wall": first[0] - again[0], "cpu": first[1] - again[1]}))

@@ -3,7 +3,9 @@ answers without importing what it does not use.
 
 Each test runs fresh interpreters (``subprocess``), as a user's shell or a cluster does. The
 compile count is taken from numba's own event API (``numba:compile`` events of
-``_integrate_chunk``), recorded in every process of the run by a ``sitecustomize`` module.
+``_integrate_chunk``) and from numba's C-callback compiler (``CFunc._compile_uncached``, for
+the kernel's two callbacks ``_period`` and ``_redo``), recorded in every process of the run,
+the compile helper included, by a ``sitecustomize`` module.
 """
 
 from __future__ import annotations
@@ -24,7 +26,11 @@ HEAVY = ("numba", "matplotlib", "scipy", "dask", "distributed")
 
 SITECUSTOMIZE = """
 import os
-from numba.core import event
+from numba.core import ccallback, event
+
+def _log(name):
+    with open(os.environ["GEARATLAS_TEST_COMPILE_LOG"], "a") as fh:
+        fh.write(f"{name} {os.getpid()}\\n")
 
 class _Count(event.Listener):
     def on_start(self, ev):
@@ -33,11 +39,19 @@ class _Count(event.Listener):
     def on_end(self, ev):
         disp = ev.data.get("dispatcher")
         if getattr(getattr(disp, "py_func", None), "__name__", "") == "_integrate_chunk":
-            with open(os.environ["GEARATLAS_TEST_COMPILE_LOG"], "a") as fh:
-                fh.write(f"{os.getpid()}\\n")
+            _log("_integrate_chunk")
 
 event.register("numba:compile", _Count())
+_uncached = ccallback.CFunc._compile_uncached
+
+def _compile_uncached(self):
+    _log(self.__name__)
+    return _uncached(self)
+
+ccallback.CFunc._compile_uncached = _compile_uncached
 """
+#: the kernel's three compiles
+UNITS = ["_integrate_chunk", "_period", "_redo"]
 
 SPEC = """
 [sweep]
@@ -71,8 +85,23 @@ def _env(tmp_path: Path, cache: Path, log: Path) -> dict:
     return env
 
 
-def _compiles(log: Path) -> list[str]:
-    return log.read_text().split() if log.exists() else []
+def _compiles(log: Path) -> dict[str, list[str]]:
+    """The processes (pids) that compiled each of the kernel's three compiles."""
+    out: dict[str, list[str]] = {}
+    for line in (log.read_text().splitlines() if log.exists() else []):
+        name, pid = line.split()
+        out.setdefault(name, []).append(pid)
+    return out
+
+
+def _once_each(log: Path) -> None:
+    """Each of the three compiled exactly once; the callback ``_redo`` by a helper process
+    (another pid) where this machine has a second CPU."""
+    done = _compiles(log)
+    assert sorted(done) == UNITS and all(len(done[u]) == 1 for u in UNITS), done
+    assert done["_period"] == done["_integrate_chunk"], done
+    if len(os.sched_getaffinity(0)) >= 2:
+        assert done["_redo"] != done["_integrate_chunk"], done
 
 
 def test_embedded_cluster_of_two_workers_compiles_once(tmp_path):
@@ -87,9 +116,10 @@ def test_embedded_cluster_of_two_workers_compiles_once(tmp_path):
     assert "computed 4 chunks (16 points)" in run.stdout
     # the progress line said why the first chunks took long
     assert COMPILE_MESSAGE in run.stderr
-    # two workers started together, both ran chunks, one process compiled
-    assert len(_compiles(log)) == 1, _compiles(log)
+    # two workers started together, both ran chunks, one process compiled (with its helper)
+    _once_each(log)
     assert list(cache.rglob("_kernel._integrate_chunk-*.nbi"))
+    assert list(cache.rglob("_kernel._redo-*.nbi")) and list(cache.rglob("_kernel._period-*.nbi"))
 
     # the stored results are those of the kernel called here (with its own cache)
     import catalogs
@@ -109,7 +139,7 @@ def test_embedded_cluster_of_two_workers_compiles_once(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert warm.returncode == 0, warm.stderr
     assert "already compiled" in warm.stdout and str(cache) in warm.stdout
-    assert len(_compiles(log)) == 1
+    _once_each(log)
 
 
 def test_processes_sharing_a_cache_wait_for_one_compile(tmp_path):
@@ -131,7 +161,7 @@ def test_processes_sharing_a_cache_wait_for_one_compile(tmp_path):
     outs = [p.communicate(timeout=300) for p in procs]
     assert all(p.returncode == 0 for p in procs), [o[1][-2000:] for o in outs]
     assert len({o[0] for o in outs}) == 1  # the same answer from each
-    assert len(_compiles(log)) == 1, _compiles(log)
+    _once_each(log)
 
 
 def _imported(args: list[str], tmp_path: Path) -> tuple[subprocess.CompletedProcess, set]:
@@ -193,3 +223,27 @@ def test_help_errors_and_store_commands_import_no_heavy_module(tmp_path):
     # what a plot or a point does need still comes in
     done, modules = _imported(["point", "--model", "sdof", "--json"], tmp_path)
     assert done.returncode == 0 and "numba" in modules and "matplotlib" not in modules
+
+
+def test_plain_python_kernel_under_disable_jit_gives_the_compiled_results(tmp_path):
+    """``NUMBA_DISABLE_JIT=1`` (for debugging the kernel in Python): nothing is compiled, the
+    callbacks are the plain functions, and a tiny chunk gives the compiled kernel's results."""
+    code = textwrap.dedent("""
+        import json
+        import numpy as np
+        from workers import Integration, run_chunk
+        r = run_chunk("sdof", None, {"mesh_frequency": np.array([0.5, 0.9])},
+                      integration=Integration(steps_per_period=16, transient_periods=5,
+                                              sample_periods=16, max_period=4,
+                                              converge=False))
+        print(json.dumps([r.regime.tolist(), r.final_state.tolist()]))
+    """)
+    out = {}
+    for jit in ("0", "1"):
+        env = dict(os.environ, NUMBA_DISABLE_JIT=jit, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
+                   PYTHONPATH=str(ROOT))
+        run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, timeout=300)
+        assert run.returncode == 0, run.stderr[-2000:]
+        out[jit] = run.stdout
+    assert out["0"] == out["1"]

@@ -1,23 +1,33 @@
-"""Compile the kernel once per machine (per numba cache directory), not once per process.
+"""Compile the kernel once per machine (per numba cache directory), not once per process, and
+on two CPUs at once.
 
-The kernel is compiled with ``cache=True``: its machine code is written beside the sources
-(``__pycache__``) or under ``NUMBA_CACHE_DIR``, and a later process loads it in a fraction of
-a second. Processes that start together (the workers of an embedded cluster, ``dask worker
---nworkers N``, several containers sharing a cache volume) would all find the cache empty and
-all compile. :func:`ensure_compiled`, which the chunk driver calls before its first kernel
-call in a process, takes an exclusive file lock in the cache directory around that first
-call: the first process compiles and writes the cache; the others wait and then load it.
+The kernel is three compiles (:mod:`workers._kernel`): the driver ``_integrate_chunk`` (one
+signature: the driver passes every argument with one fixed type) and the two C callbacks it is
+passed as arguments, ``_period`` and ``_redo``, each with the callees linked into it (the window
+analysis is plain numpy). Each is compiled with numba's on-disk cache: its machine code is
+written beside the sources (``__pycache__``) or under ``NUMBA_CACHE_DIR``, and a later process
+loads it in a fraction of a second.
 
-Everything a sweep needs is one signature of :func:`workers._kernel._integrate_chunk` (the
-driver passes every argument with one fixed type) and its callees, which are compiled with
-it (the window analysis is plain numpy); :func:`warmup`
-(``gearatlas warmup``) compiles them ahead of time.
+Processes that start together (the workers of an embedded cluster, ``dask worker --nworkers
+N``, several containers sharing a cache volume) would all find the cache empty and all compile.
+:func:`ensure_compiled`, which the chunk driver calls before its first kernel call in a
+process, takes an exclusive file lock in the cache directory around that first compile: the
+first process compiles and writes the cache; the others wait and then load it. The process
+that compiles compiles the driver and ``_period`` itself while a helper process
+(:data:`HELPER_CODE`, the same interpreter and package) compiles ``_redo`` into the same cache
+directory, when this process may run on two CPUs or more: the three are independent compiles
+(a callback is a function pointer to its caller, not code linked into it), so the first run
+waits for the longer of the two shares, not for their sum. Without a second CPU, or should the
+helper fail, this process compiles ``_redo`` as well. :func:`warmup` (``gearatlas warmup``)
+compiles ahead of time.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import subprocess
+import sys
 import threading
 import time
 
@@ -26,6 +36,12 @@ __all__ = ["ensure_compiled", "kernel_cached", "kernel_cache_dir", "warmup", "CO
 #: what a run shows while its first process compiles the kernel
 COMPILE_MESSAGE = "compiling the kernel, first run on this machine ..."
 LOCK_NAME = "gearatlas-compile.lock"
+#: the callback the helper process compiles (the others are compiled by the process itself)
+HELPER_CALLBACK = "redo"
+#: what the helper process runs (``sys.argv[1]``: the callback's name)
+HELPER_CODE = "import sys; from workers._kernel import callback; callback(sys.argv[1])"
+#: longest wait for the helper, seconds (then this process compiles the callback itself)
+HELPER_TIMEOUT = 600.0
 
 _ready = False
 _thread_lock = threading.Lock()
@@ -44,20 +60,36 @@ def kernel_cache_dir() -> str | None:
     return getattr(cache, "_cache_path", None)
 
 
+def _cache_indexes(disp) -> list[dict]:
+    """numba's cache index of the driver and of each callback (empty when the source changed);
+    a callback's is read from an uncompiled ``CFunc`` of its signature."""
+    from numba.core.ccallback import CFunc
+
+    from ._kernel import CALLBACK_FLAGS, CALLBACKS
+
+    indexes = [disp._cache._cache_file._load_index()]
+    for pyfunc, sig in CALLBACKS.values():
+        cb = CFunc(pyfunc, (sig.args, sig.return_type), locals={}, options=CALLBACK_FLAGS)
+        cb.enable_caching()
+        indexes.append(cb._cache._cache_file._load_index())
+    return indexes
+
+
 def kernel_cached() -> bool:
     """True when this process needs no compile: the kernel is loaded already, or the cache
-    holds it for this source and this CPU (so the first call only loads it)."""
+    holds the driver and both callbacks for this source and this CPU (so the first call only
+    loads them)."""
     if _ready:
         return True
     disp = _dispatcher()
-    if not hasattr(disp, "signatures") or disp.signatures:
+    if not hasattr(disp, "signatures"):  # NUMBA_DISABLE_JIT: nothing to compile
         return True
     try:
-        index = disp._cache._cache_file._load_index()  # {} when the source changed
         magic = disp.targetctx.codegen().magic_tuple()
+        indexes = _cache_indexes(disp)
     except Exception:  # a numba without these internals: assume a compile
         return False
-    return any(key[1] == magic for key in index)
+    return all(any(key[1] == magic for key in index) for index in indexes)
 
 
 @contextlib.contextmanager
@@ -78,9 +110,9 @@ def _file_lock(directory: str):
         os.close(fd)  # releases the lock
 
 
-def _first_call() -> None:
-    """Call the kernel once on one tiny sdof point, through the driver's own call (so with the
-    argument types of every sweep)."""
+def _first_call_arguments() -> tuple:
+    """The driver's arguments (after its callbacks) for one tiny sdof point, as the chunk
+    driver builds them (so with the argument types of every sweep)."""
     import numpy as np
 
     from . import _windows
@@ -93,17 +125,71 @@ def _first_call() -> None:
     inp = _windows._tabulate("sdof", [g], integ.steps_per_period)
     buf = _windows._Buffers(1, 2, integ, velocity=False)
     y0 = np.array([[g.x0, g.v0]])
-    _windows._call_kernel(inp, buf, integ, Thresholds(), np.zeros(1, np.int64),
-                          np.full(1, -1, np.int64), y0, 1)
+    return _windows._kernel_arguments(inp, buf, integ, Thresholds(), np.zeros(1, np.int64),
+                                      np.full(1, -1, np.int64), y0, 1)
+
+
+def _first_call() -> None:
+    """Call the kernel once on one tiny sdof point."""
+    from ._kernel import callbacks
+
+    _dispatcher()(*callbacks(), *_first_call_arguments())
+
+
+def _cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _start_helper(name: str) -> subprocess.Popen | None:
+    """A process compiling the callback ``name`` into this process's cache directory (the
+    same interpreter, this package first on its path); None if it cannot be started."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    path = os.environ.get("PYTHONPATH")
+    env = dict(os.environ, PYTHONPATH=root + (os.pathsep + path if path else ""))
+    try:
+        return subprocess.Popen([sys.executable, "-c", HELPER_CODE, name], env=env,
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+    except OSError:
+        return None
+
+
+def _compile_all() -> None:
+    """Compile (or load) the driver and both callbacks, the helper's share on another CPU."""
+    import numba
+
+    from ._kernel import CALLBACK_TYPES, callback
+
+    helper = _start_helper(HELPER_CALLBACK) if _cpus() >= 2 else None
+    try:
+        disp = _dispatcher()
+        if not disp.signatures:
+            disp.compile(CALLBACK_TYPES + tuple(numba.typeof(a) for a in _first_call_arguments()))
+        for name in ("period", "redo"):
+            if name == HELPER_CALLBACK and helper is not None:
+                try:
+                    helper.wait(timeout=HELPER_TIMEOUT)
+                except subprocess.TimeoutExpired:
+                    helper.kill()
+                    helper.wait()
+                helper = None
+            callback(name)  # loads what the helper wrote, or compiles it here
+    finally:
+        if helper is not None:  # this process failed first: do not leave the helper behind
+            helper.kill()
+            helper.wait()
 
 
 def ensure_compiled(on_compile=None) -> bool:
     """Make the kernel ready in this process; True if this process compiled it.
 
     The first call in a process takes the cache directory's file lock (unless the cache already
-    holds the kernel) and calls the kernel once: it compiles and writes the cache, or loads
-    what another process wrote while this one waited. ``on_compile()`` is called before a
-    compile starts (to say so).
+    holds the kernel), then compiles (:func:`_compile_all`) and writes the cache, or loads what
+    another process wrote while this one waited, and calls the kernel once. ``on_compile()`` is
+    called before a compile starts (to say so).
     """
     global _ready
     if _ready:
@@ -121,8 +207,10 @@ def ensure_compiled(on_compile=None) -> bool:
         else:
             directory = kernel_cache_dir()
             with _file_lock(directory) if directory else contextlib.nullcontext():
-                if not kernel_cached() and on_compile is not None:
-                    on_compile()
+                if not kernel_cached():
+                    if on_compile is not None:
+                        on_compile()
+                    _compile_all()
                 _first_call()
         _ready = True
         return sum(disp.stats.cache_misses.values()) > misses

@@ -18,7 +18,11 @@ loop (split-step substeps go through the same site, their rows appended to the p
 the rare backlash-crossing redo (:func:`_redo`, :func:`_crossing_step`) is not inlined and shares
 one RK4 copy (:func:`_rk4_rare`); the right-hand sides, the state updates (:func:`_axpy10`,
 :func:`_axpy2`) and the DTE are compiled once and inlined by LLVM, and the once-per-period
-tests (:func:`_check`, :func:`_settled`) are plain calls. numba's IR inlining
+tests (:func:`_check`, :func:`_settled`) are plain calls. :func:`_period` and :func:`_redo` are
+C callbacks (``numba.cfunc``, :func:`callbacks`) that the driver receives as its first two
+arguments (first-class functions, called through a pointer): so the driver, ``_period`` and
+``_redo`` are three separate compiles, none repeating another's machine code, that
+:mod:`workers._compile` runs on two CPUs at once. numba's IR inlining
 (``inline='always'``) is kept for the RK4 step itself (a call to it measured 1.8x slower) and
 for the driver's single-site helpers: it re-runs numba's untyped passes on the callee and copies
 its IR at each site, where a small callee compiled once costs less. Functions that only
@@ -32,8 +36,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numba
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 from ._config import INLINE_FLAGS, INNER_FLAGS, NJIT_FLAGS
 from ._model import MAX_SPLITS, MAX_SUBSTEPS, _dte, _gear_rhs, _sdof_rhs
@@ -298,7 +303,6 @@ def _step_rows(model_id, y, ys, table, r0, r1, r2, pp, h):
     return (x0 - 1.0) * (x1 - 1.0) < 0.0 or (x0 + 1.0) * (x1 + 1.0) < 0.0
 
 
-@njit(**INNER_FLAGS)
 def _redo(model_id, y, ys, table, split, i, n2, r0, r1, r2, pp, h, work, sstep):
     """:func:`_crossing_step` for a step (or the substep of a split step, ``split``) of
     :func:`_period` (rare, so not inlined): the quartic coefficient interpolation through
@@ -317,8 +321,7 @@ def _redo(model_id, y, ys, table, split, i, n2, r0, r1, r2, pp, h, work, sstep):
     _crossing_step(model_id, y, ys, table, rm, r0, r1, r2, r3, pp, h, work)
 
 
-@njit(**INNER_FLAGS)
-def _period(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, record, series,
+def _period(redo, model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, record, series,
             series_velocity, p, m0, stride, acc):
     """One mesh period of ``y`` (in place): the one compiled copy of the step loop.
 
@@ -373,7 +376,7 @@ def _period(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, record
                     r2 -= n2
                 hj = h
             if _step_rows(model_id, y, ys, table, r0, r0 + 1, r2, pp, hj):
-                _redo(model_id, y, ys, table, split, i, n2, r0, r0 + 1, r2, pp, hj, work, sstep)
+                redo(model_id, y, ys, table, split, i, n2, r0, r0 + 1, r2, pp, hj, work, sstep)
         if split:
             nxt += 1
     acc[0] = s_sum
@@ -472,15 +475,15 @@ def _renormalize(y, yp, d0):
 
 
 @njit(**INLINE_FLAGS)
-def _transient(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off, series,
-               series_velocity, p, per_window, acc, ring, hist, counts, ks, st):
+def _transient(period, redo, model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off,
+               series, series_velocity, p, per_window, acc, ring, hist, counts, ks, st):
     """The transient of one point from ``y`` (in place): up to ``ks.n_transient`` periods,
     stopped early when the state blows up or (``ks.adaptive``) the section has settled
     (:func:`_settled`). Returns the blow-up status and the periods used."""
     counts[:] = 0
     n_used = 0
     while st == STATUS_OK and n_used < ks.n_transient:
-        _period(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off, series,
+        period(redo, model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off, series,
                 series_velocity, p, n_used * per_window, ks.stride, acc)  # m0 unread
         n_used += 1
         st = _check(y, ks.bound)
@@ -492,7 +495,7 @@ def _transient(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off
 
 
 @njit(**INLINE_FLAGS)
-def _sample(model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on, off,
+def _sample(period, redo, model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on, off,
             p, per_window, acc, ks, out, st):
     """The sampled window of one point from ``y`` (in place): ``ks.n_sample`` periods with
     the section, the statistics and the series recorded into ``out``, and with ``ks.with_lle``
@@ -513,10 +516,10 @@ def _sample(model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on
     while st == STATUS_OK and k < ks.n_sample:
         for d in range(dim):
             out.poincare[p, k, d] = y[d]
-        _period(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on, out.series,
+        period(redo, model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on, out.series,
                 out.series_velocity, p, k * per_window, ks.stride, acc)
         if ks.with_lle:
-            _period(model_id, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off,
+            period(redo, model_id, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off,
                     out.series, out.series_velocity, p, k * per_window, ks.stride, acc)
         st = _check(y, ks.bound)
         if ks.with_lle and st == STATUS_OK:
@@ -526,7 +529,7 @@ def _sample(model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on
 
 
 @njit(**NJIT_FLAGS, no_cfunc_wrapper=True)
-def _integrate_chunk(inp, y_start, order, source, ks, out):
+def _integrate_chunk(period, redo, inp, y_start, order, source, ks, out):
     """Integrate every point of a chunk: ``inp`` a :class:`PointInputs`, ``ks`` the
     :class:`KernelSettings`, ``out`` the :class:`KernelOutputs` it fills; see
     :func:`workers._run.run_chunk` for the meaning of the results.
@@ -578,16 +581,16 @@ def _integrate_chunk(inp, y_start, order, source, ks, out):
         pp = (pr[0], pr[1], pr[2], pr[3], pr[4], pr[5], pr[6], pr[7])
         h = inp.periods[p] / spp
         st = _check(y, ks.bound)
-        st, n_used = _transient(model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work,
-                                off, out.series, out.series_velocity, p, per_window, acc,
-                                ring, hist, counts, ks, st)
+        st, n_used = _transient(period, redo, model_id, y, ys, table, n2, sstep, snsub, sfrac,
+                                pp, h, work, off, out.series, out.series_velocity, p,
+                                per_window, acc, ring, hist, counts, ks, st)
         out.used[p] = n_used
         if ks.with_lle:
             for d in range(dim):
                 yp[d] = perturbed[p, d]
             _renormalize(y, yp, ks.d0)
-        st = _sample(model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on,
-                     off, p, per_window, acc, ks, out, st)
+        st = _sample(period, redo, model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h,
+                     work, on, off, p, per_window, acc, ks, out, st)
         for c in range(N_STATS):
             out.stats[p, c] = acc[c]
         out.status[p] = st
@@ -595,3 +598,48 @@ def _integrate_chunk(inp, y_start, order, source, ks, out):
             final[p, d] = y[d]
             if ks.with_lle:
                 perturbed[p, d] = yp[d]
+
+
+# The two callbacks, compiled as C callbacks of these signatures (``numba.cfunc``) and passed to
+# the driver as first-class function arguments: the driver's module, and ``_period``'s, hold a
+# function pointer instead of a linked copy of the callee's machine code, so each of the three
+# is a compile of its own that can run in a process of its own (:mod:`workers._compile`).
+_F1 = types.float64[::1]
+_F2 = types.float64[:, ::1]
+_I1 = types.int64[::1]
+_PP = types.UniTuple(types.float64, 8)
+#: :func:`_redo`
+REDO_SIGNATURE = types.void(types.int64, _F1, _F1, _F2, types.boolean, types.int64, types.int64,
+                            types.int64, types.int64, types.int64, _PP, types.float64, _F2, _I1)
+#: :func:`_period` (its first argument the compiled :func:`_redo`)
+PERIOD_SIGNATURE = types.void(types.FunctionType(REDO_SIGNATURE), types.int64, _F1, _F1, _F2,
+                              types.int64, _I1, _I1, _F2, _PP, types.float64, _F2, types.boolean,
+                              _F2, _F2, types.int64, types.int64, types.int64, _F1)
+#: the callbacks' numba types: the driver's first two arguments
+CALLBACK_TYPES = (types.FunctionType(PERIOD_SIGNATURE), types.FunctionType(REDO_SIGNATURE))
+CALLBACKS = {"period": (_period, PERIOD_SIGNATURE), "redo": (_redo, REDO_SIGNATURE)}
+_compiled: dict = {}
+
+
+#: numba options of the callbacks (a C callback has no GIL to release; the cache is asked for
+#: by ``cache=True``)
+CALLBACK_FLAGS = {k: v for k, v in NJIT_FLAGS.items() if k not in ("cache", "nogil")}
+
+
+def callback(name: str):
+    """The compiled callback ``name`` ("period" or "redo"), compiled or loaded once per
+    process; under ``NUMBA_DISABLE_JIT`` the plain Python function."""
+    cb = _compiled.get(name)
+    if cb is None:
+        if numba.config.DISABLE_JIT:
+            cb = CALLBACKS[name][0]
+        else:
+            pyfunc, sig = CALLBACKS[name]
+            cb = numba.cfunc(sig, cache=True, **CALLBACK_FLAGS)(pyfunc)
+        _compiled[name] = cb
+    return cb
+
+
+def callbacks() -> tuple:
+    """The driver's first two arguments: the compiled :func:`_period` and :func:`_redo`."""
+    return callback("period"), callback("redo")

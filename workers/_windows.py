@@ -45,6 +45,7 @@ from ._kernel import (
     KernelSettings,
     PointInputs,
     _integrate_chunk,
+    callbacks,
 )
 from ._model import (
     MAX_SPLITS,
@@ -137,6 +138,16 @@ def _run_kernel(inp: PointInputs, buf: _Buffers, integration: Integration, thres
 def _call_kernel(inp: PointInputs, buf: _Buffers, integration: Integration,
                  thresholds: Thresholds, order: np.ndarray, source: np.ndarray,
                  y_start: np.ndarray, n_transient: int, with_lle: bool | None = None) -> None:
+    args = _kernel_arguments(inp, buf, integration, thresholds, order, source, y_start,
+                             n_transient, with_lle)
+    _integrate_chunk(*callbacks(), *args)
+
+
+def _kernel_arguments(inp: PointInputs, buf: _Buffers, integration: Integration,
+                      thresholds: Thresholds, order: np.ndarray, source: np.ndarray,
+                      y_start: np.ndarray, n_transient: int, with_lle: bool | None = None,
+                      ) -> tuple:
+    """The driver's arguments after its two callbacks (:func:`workers._kernel.callbacks`)."""
     with_lle = integration.lle if with_lle is None else with_lle
     spp = integration.steps_per_period
     # every argument with one fixed type (Python int, float and bool; C-contiguous int64 and
@@ -149,10 +160,9 @@ def _call_kernel(inp: PointInputs, buf: _Buffers, integration: Integration,
         min_transient=int(integration.min_transient_periods),
         max_period=int(integration.max_period), settle_tol=float(thresholds.period_tolerance),
         bound=float(thresholds.blowup_bound))
-    _integrate_chunk(
-        inp, np.ascontiguousarray(y_start, dtype=np.float64),
-        np.ascontiguousarray(order, dtype=np.int64), np.ascontiguousarray(source, dtype=np.int64),
-        settings, buf.kernel_outputs())
+    return (inp, np.ascontiguousarray(y_start, dtype=np.float64),
+            np.ascontiguousarray(order, dtype=np.int64),
+            np.ascontiguousarray(source, dtype=np.int64), settings, buf.kernel_outputs())
 
 
 def _pooled_lle(pool: np.ndarray, count: np.ndarray, periods: np.ndarray, window: int,
@@ -325,7 +335,8 @@ def integrate_points(model: str, groups: list[DimensionlessGroups], integration:
     # run as numpy: components first, and a table whose [0, column] is one value per point
     states = np.moveaxis(buf.poincare, -1, 0)
     row0 = inp.tables[:, :1, :].transpose(1, 2, 0)[..., None]
-    poincare_dte, poincare_vel = _dte.py_func(inp.model_id, states, row0, 0)
+    dte = getattr(_dte, "py_func", _dte)  # the plain function (also under NUMBA_DISABLE_JIT)
+    poincare_dte, poincare_vel = dte(inp.model_id, states, row0, 0)
     spsp = integration.spectrum_samples_per_period
     order_axis, amp = analysis.spectrum(np.nan_to_num(buf.series), spsp)
     line_order, line_amp = analysis.dominant_lines(order_axis, amp)
