@@ -4,8 +4,8 @@ answers without importing what it does not use.
 Each test runs fresh interpreters (``subprocess``), as a user's shell or a cluster does. The
 compile count is taken from numba's own event API (``numba:compile`` events of
 ``_integrate_chunk``) and from numba's C-callback compiler (``CFunc._compile_uncached``, for
-the kernel's two callbacks ``_period`` and ``_redo``), recorded in every process of the run,
-the compile helper included, by a ``sitecustomize`` module.
+the kernel's callbacks ``_point`` and ``_redo``), recorded in every process of the run, the
+compile helper included, by a ``sitecustomize`` module.
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ def _compile_uncached(self):
 ccallback.CFunc._compile_uncached = _compile_uncached
 """
 #: the kernel's three compiles
-UNITS = ["_integrate_chunk", "_period", "_redo"]
+UNITS = ["_integrate_chunk", "_point", "_redo"]
 
 SPEC = """
 [sweep]
@@ -86,7 +86,7 @@ def _env(tmp_path: Path, cache: Path, log: Path) -> dict:
 
 
 def _compiles(log: Path) -> dict[str, list[str]]:
-    """The processes (pids) that compiled each of the kernel's three compiles."""
+    """The processes (pids) that compiled each of the kernel's compiles."""
     out: dict[str, list[str]] = {}
     for line in (log.read_text().splitlines() if log.exists() else []):
         name, pid = line.split()
@@ -95,11 +95,11 @@ def _compiles(log: Path) -> dict[str, list[str]]:
 
 
 def _once_each(log: Path) -> None:
-    """Each of the three compiled exactly once; the callback ``_redo`` by a helper process
-    (another pid) where this machine has a second CPU."""
+    """Each compiled exactly once, ``_point`` by the driver's process and ``_redo`` by a helper
+    process (another pid) where this machine has a second CPU."""
     done = _compiles(log)
     assert sorted(done) == UNITS and all(len(done[u]) == 1 for u in UNITS), done
-    assert done["_period"] == done["_integrate_chunk"], done
+    assert done["_point"] == done["_integrate_chunk"], done
     if len(os.sched_getaffinity(0)) >= 2:
         assert done["_redo"] != done["_integrate_chunk"], done
 
@@ -119,7 +119,7 @@ def test_embedded_cluster_of_two_workers_compiles_once(tmp_path):
     # two workers started together, both ran chunks, one process compiled (with its helper)
     _once_each(log)
     assert list(cache.rglob("_kernel._integrate_chunk-*.nbi"))
-    assert list(cache.rglob("_kernel._redo-*.nbi")) and list(cache.rglob("_kernel._period-*.nbi"))
+    assert list(cache.rglob("_kernel._redo-*.nbi")) and list(cache.rglob("_kernel._point-*.nbi"))
 
     # the stored results are those of the kernel called here (with its own cache)
     import catalogs

@@ -3,21 +3,22 @@ on two CPUs at once.
 
 The kernel is three compiles (:mod:`workers._kernel`): the driver ``_integrate_chunk`` (one
 signature: the driver passes every argument with one fixed type) and the two C callbacks it is
-passed as arguments, ``_period`` and ``_redo``, each with the callees linked into it (the window
-analysis is plain numpy). Each is compiled with numba's on-disk cache: its machine code is
-written beside the sources (``__pycache__``) or under ``NUMBA_CACHE_DIR``, and a later process
-loads it in a fraction of a second.
+passed as arguments, one point's integration ``_point`` and the rare backlash-crossing redo
+``_redo``, each with its callees linked into it (the window analysis is plain numpy). Each is
+compiled with numba's on-disk cache: its machine code is written beside the sources
+(``__pycache__``) or under ``NUMBA_CACHE_DIR``, and a later process loads it in a fraction of a
+second.
 
 Processes that start together (the workers of an embedded cluster, ``dask worker --nworkers
 N``, several containers sharing a cache volume) would all find the cache empty and all compile.
 :func:`ensure_compiled`, which the chunk driver calls before its first kernel call in a
 process, takes an exclusive file lock in the cache directory around that first compile: the
 first process compiles and writes the cache; the others wait and then load it. The process
-that compiles compiles the driver and ``_period`` itself while a helper process
+that compiles compiles the driver and ``_point`` itself while a helper process
 (:data:`HELPER_CODE`, the same interpreter and package) compiles ``_redo`` into the same cache
-directory, when this process may run on two CPUs or more: the three are independent compiles
-(a callback is a function pointer to its caller, not code linked into it), so the first run
-waits for the longer of the two shares, not for their sum. Without a second CPU, or should the
+directory, when this process may run on two CPUs or more: the three are independent compiles (a
+callback is a function pointer to its caller, not code linked into it), so the first run waits
+for the longer of the two shares, not for their sum. Without a second CPU, or should the
 helper fail, this process compiles ``_redo`` as well. :func:`warmup` (``gearatlas warmup``)
 compiles ahead of time.
 """
@@ -36,7 +37,7 @@ __all__ = ["ensure_compiled", "kernel_cached", "kernel_cache_dir", "warmup", "CO
 #: what a run shows while its first process compiles the kernel
 COMPILE_MESSAGE = "compiling the kernel, first run on this machine ..."
 LOCK_NAME = "gearatlas-compile.lock"
-#: the callback the helper process compiles (the others are compiled by the process itself)
+#: the callback the helper process compiles (any other is compiled by the process itself)
 HELPER_CALLBACK = "redo"
 #: what the helper process runs (``sys.argv[1]``: the callback's name)
 HELPER_CODE = "import sys; from workers._kernel import callback; callback(sys.argv[1])"
@@ -77,7 +78,7 @@ def _cache_indexes(disp) -> list[dict]:
 
 def kernel_cached() -> bool:
     """True when this process needs no compile: the kernel is loaded already, or the cache
-    holds the driver and both callbacks for this source and this CPU (so the first call only
+    holds the driver and its callbacks for this source and this CPU (so the first call only
     loads them)."""
     if _ready:
         return True
@@ -158,17 +159,17 @@ def _start_helper(name: str) -> subprocess.Popen | None:
 
 
 def _compile_all() -> None:
-    """Compile (or load) the driver and both callbacks, the helper's share on another CPU."""
+    """Compile (or load) the driver and its callbacks, the helper's share on another CPU."""
     import numba
 
-    from ._kernel import CALLBACK_TYPES, callback
+    from ._kernel import CALLBACK_TYPES, CALLBACKS, callback
 
     helper = _start_helper(HELPER_CALLBACK) if _cpus() >= 2 else None
     try:
         disp = _dispatcher()
         if not disp.signatures:
             disp.compile(CALLBACK_TYPES + tuple(numba.typeof(a) for a in _first_call_arguments()))
-        for name in ("period", "redo"):
+        for name in CALLBACKS:
             if name == HELPER_CALLBACK and helper is not None:
                 try:
                     helper.wait(timeout=HELPER_TIMEOUT)

@@ -18,11 +18,14 @@ loop (split-step substeps go through the same site, their rows appended to the p
 the rare backlash-crossing redo (:func:`_redo`, :func:`_crossing_step`) is not inlined and shares
 one RK4 copy (:func:`_rk4_rare`); the right-hand sides, the state updates (:func:`_axpy10`,
 :func:`_axpy2`) and the DTE are compiled once and inlined by LLVM, and the once-per-period
-tests (:func:`_check`, :func:`_settled`) are plain calls. :func:`_period` and :func:`_redo` are
-C callbacks (``numba.cfunc``, :func:`callbacks`) that the driver receives as its first two
-arguments (first-class functions, called through a pointer): so the driver, ``_period`` and
-``_redo`` are three separate compiles, none repeating another's machine code, that
-:mod:`workers._compile` runs on two CPUs at once. numba's IR inlining
+tests (:func:`_check`, :func:`_settled`) are plain calls. One point's transient and window
+(:func:`_point`, holding :func:`_period`) and the rare redo (:func:`_redo`) are C callbacks
+(``numba.cfunc``, :func:`callbacks`) that the driver receives as its first two arguments
+(first-class functions, called through a pointer; ``_point`` hands ``_redo`` on to
+``_period``): so the driver, ``_point`` and ``_redo`` are three separate compiles, none
+repeating another's machine code (numba links, re-optimises and re-emits a callee's machine
+code in every module that calls it directly), which :mod:`workers._compile` runs on two CPUs at
+once. numba's IR inlining
 (``inline='always'``) is kept for the RK4 step itself (a call to it measured 1.8x slower) and
 for the driver's single-site helpers: it re-runs numba's untyped passes on the callee and copies
 its IR at each site, where a small callee compiled once costs less. Functions that only
@@ -321,6 +324,7 @@ def _redo(model_id, y, ys, table, split, i, n2, r0, r1, r2, pp, h, work, sstep):
     _crossing_step(model_id, y, ys, table, rm, r0, r1, r2, r3, pp, h, work)
 
 
+@njit(**INNER_FLAGS)
 def _period(redo, model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, record, series,
             series_velocity, p, m0, stride, acc):
     """One mesh period of ``y`` (in place): the one compiled copy of the step loop.
@@ -475,7 +479,7 @@ def _renormalize(y, yp, d0):
 
 
 @njit(**INLINE_FLAGS)
-def _transient(period, redo, model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off,
+def _transient(redo, model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off,
                series, series_velocity, p, per_window, acc, ring, hist, counts, ks, st):
     """The transient of one point from ``y`` (in place): up to ``ks.n_transient`` periods,
     stopped early when the state blows up or (``ks.adaptive``) the section has settled
@@ -483,7 +487,7 @@ def _transient(period, redo, model_id, y, ys, table, n2, sstep, snsub, sfrac, pp
     counts[:] = 0
     n_used = 0
     while st == STATUS_OK and n_used < ks.n_transient:
-        period(redo, model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off, series,
+        _period(redo, model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off, series,
                 series_velocity, p, n_used * per_window, ks.stride, acc)  # m0 unread
         n_used += 1
         st = _check(y, ks.bound)
@@ -495,12 +499,13 @@ def _transient(period, redo, model_id, y, ys, table, n2, sstep, snsub, sfrac, pp
 
 
 @njit(**INLINE_FLAGS)
-def _sample(period, redo, model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on, off,
-            p, per_window, acc, ks, out, st):
+def _sample(redo, model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on, off,
+            p, per_window, acc, ks, poincare, series, series_velocity, lle_log, st):
     """The sampled window of one point from ``y`` (in place): ``ks.n_sample`` periods with
-    the section, the statistics and the series recorded into ``out``, and with ``ks.with_lle``
-    the perturbed trajectory ``yp`` beside it, renormalised every period (its log growth into
-    ``out.lle_log``). Returns the blow-up status.
+    the section, the statistics and the series recorded into ``poincare``, ``acc``,
+    ``series`` and ``series_velocity`` (row ``p``), and with ``ks.with_lle`` the perturbed
+    trajectory ``yp`` beside it, renormalised every period (its log growth into
+    ``lle_log``). Returns the blow-up status.
 
     The perturbed trajectory's period is a second call of the same compiled :func:`_period`
     (``off``: nothing recorded), not a second copy of the step loop.
@@ -515,21 +520,42 @@ def _sample(period, redo, model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, p
     k = 0
     while st == STATUS_OK and k < ks.n_sample:
         for d in range(dim):
-            out.poincare[p, k, d] = y[d]
-        period(redo, model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on, out.series,
-                out.series_velocity, p, k * per_window, ks.stride, acc)
+            poincare[p, k, d] = y[d]
+        _period(redo, model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on, series,
+                series_velocity, p, k * per_window, ks.stride, acc)
         if ks.with_lle:
-            period(redo, model_id, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off,
-                    out.series, out.series_velocity, p, k * per_window, ks.stride, acc)
+            _period(redo, model_id, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, off,
+                    series, series_velocity, p, k * per_window, ks.stride, acc)
         st = _check(y, ks.bound)
         if ks.with_lle and st == STATUS_OK:
-            out.lle_log[p, k] = _renormalize(y, yp, ks.d0)
+            lle_log[p, k] = _renormalize(y, yp, ks.d0)
         k += 1
     return st
 
 
+def _point(redo, model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on, off, p,
+           per_window, acc, ring, hist, counts, ks, poincare, series, series_velocity, lle_log,
+           perturbed, used):
+    """One point from ``y`` (in place): its transient (:func:`_transient`, the periods used
+    into ``used[p]``) and its sampled window (:func:`_sample`), with the LLE's perturbed
+    trajectory ``yp`` started from ``perturbed[p]`` put back at the distance ``ks.d0``.
+    Returns the blow-up status. A C callback (:data:`CALLBACKS`): the one module that holds
+    :func:`_period`'s machine code, called once per point."""
+    st = _check(y, ks.bound)
+    st, n_used = _transient(redo, model_id, y, ys, table, n2, sstep, snsub, sfrac, pp, h, work,
+                            off, series, series_velocity, p, per_window, acc, ring, hist,
+                            counts, ks, st)
+    used[p] = n_used
+    if ks.with_lle:
+        for d in range(y.shape[0]):
+            yp[d] = perturbed[p, d]
+        _renormalize(y, yp, ks.d0)
+    return _sample(redo, model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on,
+                   off, p, per_window, acc, ks, poincare, series, series_velocity, lle_log, st)
+
+
 @njit(**NJIT_FLAGS, no_cfunc_wrapper=True)
-def _integrate_chunk(period, redo, inp, y_start, order, source, ks, out):
+def _integrate_chunk(point, redo, inp, y_start, order, source, ks, out):
     """Integrate every point of a chunk: ``inp`` a :class:`PointInputs`, ``ks`` the
     :class:`KernelSettings`, ``out`` the :class:`KernelOutputs` it fills; see
     :func:`workers._run.run_chunk` for the meaning of the results.
@@ -580,17 +606,9 @@ def _integrate_chunk(period, redo, inp, y_start, order, source, ks, out):
         pr = inp.pparams[p]
         pp = (pr[0], pr[1], pr[2], pr[3], pr[4], pr[5], pr[6], pr[7])
         h = inp.periods[p] / spp
-        st = _check(y, ks.bound)
-        st, n_used = _transient(period, redo, model_id, y, ys, table, n2, sstep, snsub, sfrac,
-                                pp, h, work, off, out.series, out.series_velocity, p,
-                                per_window, acc, ring, hist, counts, ks, st)
-        out.used[p] = n_used
-        if ks.with_lle:
-            for d in range(dim):
-                yp[d] = perturbed[p, d]
-            _renormalize(y, yp, ks.d0)
-        st = _sample(period, redo, model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h,
-                     work, on, off, p, per_window, acc, ks, out, st)
+        st = point(redo, model_id, y, yp, ys, table, n2, sstep, snsub, sfrac, pp, h, work, on,
+                   off, p, per_window, acc, ring, hist, counts, ks, out.poincare, out.series,
+                   out.series_velocity, out.lle_log, perturbed, out.used)
         for c in range(N_STATS):
             out.stats[p, c] = acc[c]
         out.status[p] = st
@@ -600,46 +618,51 @@ def _integrate_chunk(period, redo, inp, y_start, order, source, ks, out):
                 perturbed[p, d] = yp[d]
 
 
-# The two callbacks, compiled as C callbacks of these signatures (``numba.cfunc``) and passed to
-# the driver as first-class function arguments: the driver's module, and ``_period``'s, hold a
-# function pointer instead of a linked copy of the callee's machine code, so each of the three
-# is a compile of its own that can run in a process of its own (:mod:`workers._compile`).
+# The callbacks, compiled as C callbacks of these signatures (``numba.cfunc``) and passed to the
+# driver as first-class function arguments: a caller's module holds a function pointer instead
+# of a linked copy of the callee's machine code, so each is a compile of its own, which can run
+# in a process of its own (:mod:`workers._compile`). Called once per point and once per
+# backlash crossing, so the pointer costs nothing measurable.
 _F1 = types.float64[::1]
 _F2 = types.float64[:, ::1]
 _I1 = types.int64[::1]
-_PP = types.UniTuple(types.float64, 8)
 #: :func:`_redo`
 REDO_SIGNATURE = types.void(types.int64, _F1, _F1, _F2, types.boolean, types.int64, types.int64,
-                            types.int64, types.int64, types.int64, _PP, types.float64, _F2, _I1)
-#: :func:`_period` (its first argument the compiled :func:`_redo`)
-PERIOD_SIGNATURE = types.void(types.FunctionType(REDO_SIGNATURE), types.int64, _F1, _F1, _F2,
-                              types.int64, _I1, _I1, _F2, _PP, types.float64, _F2, types.boolean,
-                              _F2, _F2, types.int64, types.int64, types.int64, _F1)
-#: the callbacks' numba types: the driver's first two arguments
-CALLBACK_TYPES = (types.FunctionType(PERIOD_SIGNATURE), types.FunctionType(REDO_SIGNATURE))
-CALLBACKS = {"period": (_period, PERIOD_SIGNATURE), "redo": (_redo, REDO_SIGNATURE)}
-_compiled: dict = {}
-
-
+                            types.int64, types.int64, types.int64, types.UniTuple(types.float64, 8),
+                            types.float64, _F2, _I1)
+_KS = numba.typeof(KernelSettings(n_transient=0, n_sample=0, stride=1, with_lle=True, d0=0.0,
+                                   adaptive=True, settle=0, min_transient=0, max_period=0,
+                                   settle_tol=0.0, bound=0.0))
+#: :func:`_point` (its first argument the compiled :func:`_redo`)
+POINT_SIGNATURE = types.int64(
+    types.FunctionType(REDO_SIGNATURE), types.int64, _F1, _F1, _F1, _F2, types.int64, _I1, _I1,
+    _F2, types.UniTuple(types.float64, 8), types.float64, _F2, types.boolean, types.boolean,
+    types.int64, types.int64, _F1, _F2, _F2, _F1, _KS, types.float64[:, :, ::1], _F2, _F2, _F2,
+    _F2, types.int32[::1])
+#: the callbacks by name: the plain function and its signature
+CALLBACKS = {"point": (_point, POINT_SIGNATURE), "redo": (_redo, REDO_SIGNATURE)}
+#: the callbacks' numba types: the driver's first arguments, in the order of CALLBACKS
+CALLBACK_TYPES = tuple(types.FunctionType(sig) for _, sig in CALLBACKS.values())
 #: numba options of the callbacks (a C callback has no GIL to release; the cache is asked for
 #: by ``cache=True``)
 CALLBACK_FLAGS = {k: v for k, v in NJIT_FLAGS.items() if k not in ("cache", "nogil")}
+_compiled: dict = {}
 
 
 def callback(name: str):
-    """The compiled callback ``name`` ("period" or "redo"), compiled or loaded once per
-    process; under ``NUMBA_DISABLE_JIT`` the plain Python function."""
+    """The compiled callback ``name`` (a key of :data:`CALLBACKS`), compiled or loaded from
+    numba's cache once per process; under ``NUMBA_DISABLE_JIT`` the plain Python function."""
     cb = _compiled.get(name)
     if cb is None:
+        pyfunc, sig = CALLBACKS[name]
         if numba.config.DISABLE_JIT:
-            cb = CALLBACKS[name][0]
+            cb = pyfunc
         else:
-            pyfunc, sig = CALLBACKS[name]
             cb = numba.cfunc(sig, cache=True, **CALLBACK_FLAGS)(pyfunc)
         _compiled[name] = cb
     return cb
 
 
 def callbacks() -> tuple:
-    """The driver's first two arguments: the compiled :func:`_period` and :func:`_redo`."""
-    return callback("period"), callback("redo")
+    """The driver's first arguments: the compiled callbacks (:func:`_point`, :func:`_redo`)."""
+    return tuple(callback(name) for name in CALLBACKS)
