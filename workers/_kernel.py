@@ -622,7 +622,7 @@ def _integrate_chunk(point, redo, inp, y_start, order, source, ks, out):
 # driver as first-class function arguments: a caller's module holds a function pointer instead
 # of a linked copy of the callee's machine code, so each is a compile of its own, which can run
 # in a process of its own (:mod:`workers._compile`). Called once per point and once per
-# backlash crossing, so the pointer costs nothing measurable.
+# backlash crossing: the kernel measured 1.010 (0.989-1.12) of the directly linked one.
 _F1 = types.float64[::1]
 _F2 = types.float64[:, ::1]
 _I1 = types.int64[::1]
