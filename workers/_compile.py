@@ -11,8 +11,8 @@ second.
 
 Processes that start together (the workers of an embedded cluster, ``dask worker --nworkers
 N``, several containers sharing a cache volume) would all find the cache empty and all compile.
-:func:`ensure_compiled`, which the chunk driver calls before its first kernel call in a
-process, takes an exclusive file lock in the cache directory around that first compile: the
+:func:`ensure_compiled`, which :mod:`workers._run` calls before a process integrates its
+first points, takes an exclusive file lock in the cache directory around that first compile: the
 first process compiles and writes the cache; the others wait and then load it. The process
 that compiles compiles the driver and ``_point`` itself while a helper process
 (:data:`HELPER_CODE`, the same interpreter and package) compiles ``_redo`` into the same cache

@@ -76,8 +76,11 @@ def _integrate(model: str, groups: list[DimensionlessGroups], integration: Integ
                thresholds: Thresholds, order: np.ndarray, source: np.ndarray,
                y_start: np.ndarray, velocity: bool):
     """Run the kernel on flat points and analyse; returns a dict of flat arrays."""
+    from ._compile import ensure_compiled
     from ._windows import integrate_points
 
+    if len(groups):
+        ensure_compiled()  # the first call of a process: compiled once per cache dir
     return integrate_points(model, groups, integration, thresholds, order, source, y_start,
                             velocity)
 

@@ -37,7 +37,7 @@ import math
 
 import numpy as np
 
-from . import _compile, analysis
+from . import analysis
 from ._kernel import (
     N_STATS,
     SPLIT_ROWS,
@@ -129,7 +129,6 @@ def _run_kernel(inp: PointInputs, buf: _Buffers, integration: Integration, thres
                 n_transient: int, with_lle: bool | None = None) -> None:
     if not order.size:
         return
-    _compile.ensure_compiled()  # the first call of a process: compiled once per cache dir
     buf.clear(order)
     _call_kernel(inp, buf, integration, thresholds, order, source, y_start, n_transient,
                  with_lle)
