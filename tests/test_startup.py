@@ -10,6 +10,7 @@ compile helper included, by a ``sitecustomize`` module.
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -17,6 +18,7 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import workers
 from workers._compile import COMPILE_MESSAGE
@@ -162,6 +164,37 @@ def test_processes_sharing_a_cache_wait_for_one_compile(tmp_path):
     assert all(p.returncode == 0 for p in procs), [o[1][-2000:] for o in outs]
     assert len({o[0] for o in outs}) == 1  # the same answer from each
     _once_each(log)
+
+
+@pytest.mark.parametrize("without_helper", [
+    "workers._compile._cpus = lambda: 1",  # one CPU: no helper is started
+    "workers._compile.HELPER_CODE = 'raise SystemExit(3)'",  # a helper that fails
+])
+def test_without_a_working_helper_the_process_compiles_everything(tmp_path, without_helper):
+    cache, log = tmp_path / "numba-cache", tmp_path / "compiles.log"
+    env = _env(tmp_path, cache, log)
+    code = textwrap.dedent(f"""
+        import json
+        import numpy as np
+        import workers._compile
+        {without_helper}
+        from workers import Integration, run_chunk
+        r = run_chunk("sdof", None, {{"mesh_frequency": np.array([0.5, 0.9])}},
+                      integration=Integration(steps_per_period=16, transient_periods=10,
+                                              sample_periods=16, max_period=4,
+                                              converge=False))
+        print(json.dumps(r.final_state.tolist()))
+    """)
+    run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    done = _compiles(log)
+    assert sorted(done) == UNITS and len({pid for u in UNITS for pid in done[u]}) == 1, done
+    here = workers.run_chunk("sdof", None, {"mesh_frequency": np.array([0.5, 0.9])},
+                             integration=workers.Integration(
+                                 steps_per_period=16, transient_periods=10, sample_periods=16,
+                                 max_period=4, converge=False))
+    assert json.loads(run.stdout) == here.final_state.tolist()
 
 
 def _imported(args: list[str], tmp_path: Path) -> tuple[subprocess.CompletedProcess, set]:
