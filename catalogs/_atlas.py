@@ -14,8 +14,10 @@ import workers
 from workers import InputError
 
 from . import _schema as S
+from ._flags import _counts, _flags, _Stored
 from ._layout import checked_sweep, done_grid, open_store, sweep_groups
 from ._lazy import LazyModule
+from ._verify import group_counts_robust
 
 xr = LazyModule("xarray")  # imported by the functions that build datasets
 
@@ -272,20 +274,6 @@ def _flag_variable(obj, default: str) -> xr.DataArray:
     raise InputError(f"{type(obj).__name__} is not an xarray Dataset or DataArray")
 
 
-def _flags(da: xr.DataArray) -> tuple[list[int], list[str]]:
-    values = da.attrs.get("flag_values")
-    meanings = da.attrs.get("flag_meanings")
-    if values is None or meanings is None:
-        raise InputError(f"variable {da.name!r} has no CF flag_values/flag_meanings attributes; "
-                         "give the 'regime' or 'status' variable of a sweep")
-    values = [int(v) for v in np.atleast_1d(values)]
-    meanings = str(meanings).split()
-    if len(values) != len(meanings):
-        raise InputError(f"variable {da.name!r}: {len(values)} flag_values but "
-                         f"{len(meanings)} flag_meanings")
-    return values, meanings
-
-
 def _labels(da: xr.DataArray) -> xr.DataArray:
     values, meanings = _flags(da)
     codes = np.asarray(da.values)
@@ -316,14 +304,6 @@ def regime_labels(obj) -> xr.DataArray:
         A sweep (its ``regime`` is used) or a regime DataArray (any selection of one).
     """
     return _labels(_flag_variable(obj, "regime"))
-
-
-def _counts(da: xr.DataArray) -> dict[str, int]:
-    values, meanings = _flags(da)
-    codes = np.asarray(da.values).ravel()
-    out = {m: int((codes == v).sum()) for v, m in zip(values, meanings, strict=True)}
-    out[S.NOT_COMPUTED_LABEL] = int(codes.size - sum(out.values()))
-    return out
 
 
 def regime_counts(obj) -> dict[str, int]:
@@ -395,21 +375,6 @@ def select_line(ds: xr.Dataset, value: float, *, axis: str | None = None) -> xr.
     return ds.isel({axis: i})
 
 
-class _Stored:
-    """A stored flag variable as :func:`_counts` reads it (``name``, ``attrs``, ``values``),
-    straight from zarr: its attributes as :func:`open_sweep` shows them."""
-
-    def __init__(self, group, name: str, model: str, values=None):
-        array = group[name]
-        stored = dict(array.attrs)
-        self.name = name
-        self.attrs = S.variable_attrs(name, model)
-        for key in ("flag_values", "flag_meanings"):  # the store's own codes, as in _user_view
-            if key in stored:
-                self.attrs[key] = stored[key]
-        self.values = np.asarray(array[...] if values is None else values)
-
-
 def _open_group(store, name: str):
     """The checked sweep: its attributes as :func:`open_sweep` shows them and the group's zarr
     handle (read with zarr alone: no xarray, dask or pandas work)."""
@@ -449,8 +414,6 @@ def sweep_summary(store, name: str) -> dict[str, Any]:
                      "max": float(np.max(values)), "spacing": shown.get("spacing"),
                      "units": shown.get("units")})
     model = attrs["model"]
-    from ._verify import group_counts_robust
-
     regime_counts_, damaged = group_counts_robust(group, name, "regime")
     status_counts_, status_damaged = group_counts_robust(group, name, "status")
     settings = sweep_settings(types.SimpleNamespace(attrs=attrs))

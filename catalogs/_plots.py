@@ -28,7 +28,8 @@ from workers._figures import check_figure_path as _check_path
 from workers._figures import save_figure as _finish
 
 from . import _schema as S
-from ._atlas import _flags, frequency_axis, select_line
+from ._atlas import frequency_axis, select_line
+from ._flags import _flags
 
 __all__ = [
     "REGIME_COLORS",

@@ -25,6 +25,7 @@ import zarr
 from zarr.codecs import Crc32cCodec
 
 from . import _schema as S
+from ._flags import _counts, _Stored
 from ._layout import (
     StoreRef,
     check_schema,
@@ -327,8 +328,6 @@ def counts_robust(store, name: str, variable: str = "regime") -> tuple[dict, lis
 def group_counts_robust(group: zarr.Group, name: str,
                         variable: str = "regime") -> tuple[dict, list[Damage]]:
     """:func:`counts_robust` of the (checked) group of sweep ``name``."""
-    from ._atlas import _counts, _Stored
-
     values, damaged = _read_group_robust(group, name, variable)
     da = _Stored(group, variable, dict(group.attrs).get("model"), values)
     # chunks marked done that hold not-computed points (their data never landed)
