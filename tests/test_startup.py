@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 import workers
-from workers._compile import COMPILE_MESSAGE
+from workers._compile import COMPILE_MESSAGE, usable_cpus
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("numba", "matplotlib", "scipy", "dask", "distributed")
@@ -102,7 +102,7 @@ def _once_each(log: Path) -> None:
     done = _compiles(log)
     assert sorted(done) == UNITS and all(len(done[u]) == 1 for u in UNITS), done
     assert done["_point"] == done["_integrate_chunk"], done
-    if len(os.sched_getaffinity(0)) >= 2:
+    if usable_cpus() >= 2:
         assert done["_redo"] != done["_integrate_chunk"], done
 
 
@@ -167,7 +167,7 @@ def test_processes_sharing_a_cache_wait_for_one_compile(tmp_path):
 
 
 @pytest.mark.parametrize("without_helper", [
-    "workers._compile._cpus = lambda: 1",  # one CPU: no helper is started
+    "workers._compile.usable_cpus = lambda: 1",  # one CPU: no helper is started
     "workers._compile.HELPER_CODE = 'raise SystemExit(3)'",  # a helper that fails
 ])
 def test_without_a_working_helper_the_process_compiles_everything(tmp_path, without_helper):

@@ -66,7 +66,8 @@ def _cache_indexes(disp) -> list[dict]:
     a callback's is read from an uncompiled ``CFunc`` of its signature."""
     from numba.core.ccallback import CFunc
 
-    from ._kernel import CALLBACK_FLAGS, CALLBACKS
+    from ._config import CALLBACK_FLAGS
+    from ._kernel import CALLBACKS
 
     indexes = [disp._cache._cache_file._load_index()]
     for pyfunc, sig in CALLBACKS.values():
@@ -137,7 +138,8 @@ def _first_call() -> None:
     _dispatcher()(*callbacks(), *_first_call_arguments())
 
 
-def _cpus() -> int:
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity where the OS has one)."""
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
@@ -164,7 +166,7 @@ def _compile_all() -> None:
 
     from ._kernel import CALLBACK_TYPES, CALLBACKS, callback
 
-    helper = _start_helper(HELPER_CALLBACK) if _cpus() >= 2 else None
+    helper = _start_helper(HELPER_CALLBACK) if usable_cpus() >= 2 else None
     try:
         disp = _dispatcher()
         if not disp.signatures:

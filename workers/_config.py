@@ -12,3 +12,6 @@ NJIT_FLAGS = {"cache": True, "fastmath": False, "nogil": True, "error_model": "n
 INLINE_FLAGS = {**NJIT_FLAGS, "inline": "always"}
 #: functions only ever called from compiled code: no CPython or C wrapper to compile
 INNER_FLAGS = {**NJIT_FLAGS, "no_cpython_wrapper": True, "no_cfunc_wrapper": True}
+#: the kernel's C callbacks (``numba.cfunc``): no GIL to release, and the cache is asked for by
+#: ``cache=True`` (the decorator's own argument)
+CALLBACK_FLAGS = {k: v for k, v in NJIT_FLAGS.items() if k not in ("cache", "nogil")}

@@ -43,7 +43,7 @@ import numba
 import numpy as np
 from numba import njit, types
 
-from ._config import INLINE_FLAGS, INNER_FLAGS, NJIT_FLAGS
+from ._config import CALLBACK_FLAGS, INLINE_FLAGS, INNER_FLAGS, NJIT_FLAGS
 from ._model import MAX_SPLITS, MAX_SUBSTEPS, _dte, _gear_rhs, _sdof_rhs
 from .codes import Status
 
@@ -643,9 +643,6 @@ POINT_SIGNATURE = types.int64(
 CALLBACKS = {"point": (_point, POINT_SIGNATURE), "redo": (_redo, REDO_SIGNATURE)}
 #: the callbacks' numba types: the driver's first arguments, in the order of CALLBACKS
 CALLBACK_TYPES = tuple(types.FunctionType(sig) for _, sig in CALLBACKS.values())
-#: numba options of the callbacks (a C callback has no GIL to release; the cache is asked for
-#: by ``cache=True``)
-CALLBACK_FLAGS = {k: v for k, v in NJIT_FLAGS.items() if k not in ("cache", "nogil")}
 _compiled: dict = {}
 
 
