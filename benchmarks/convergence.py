@@ -384,6 +384,9 @@ def main() -> None:
                     pool, grid, dict(ref_settings, sample_periods=lle_periods), reuse, cache)
             comp = {name: compare(ref, res, robust, lle_ref) for name, res in results.items()}
             c_new, c_old = comp["defaults"], compare(ref, old, robust, lle_ref)
+            # the reference's own LLE scatter: its exponent against the longer one's, the
+            # median difference that an exact exponent would still show against it
+            ref_scatter = compare(lle_ref, ref) if lle_ref is not None else None
             g = dict(label=grid["label"], new=c_new, previous=c_old,
                      cost_ratio_median=float(np.median(ratios["defaults"])),
                      cost_ratio_min=float(min(ratios["defaults"])),
@@ -402,6 +405,10 @@ def main() -> None:
                                  for name, _, _ in runs[1:]})
             if steps:
                 g["steps"] = steps
+            if ref_scatter is not None:
+                g["reference_lle_scatter"] = dict(
+                    median_rel_diff=ref_scatter["lle_median_rel_diff"],
+                    points=ref_scatter["both_chaotic"])
             figures["grids"].append(g)
             rows = [run_row(name, comp[name], own.get(name)) for name, _, _ in runs]
             rows.insert(1, run_row("previous defaults (256 / 500 / 256)", c_old, None))
@@ -435,6 +442,13 @@ def main() -> None:
                                f"{comp[name]['orbit_mean_abs_median']:.1e} / "
                                f"{comp[name]['orbit_mean_abs_max']:.1e}"]
                               for name, _, _ in runs]) + "\n\n")
+            if ref_scatter is not None and ref_scatter["both_chaotic"]:
+                body += (f"The reference's own LLE scatter: its {ref_settings['sample_periods']}"
+                         f"-period exponent against the {lle_periods}-period one, median "
+                         f"relative difference {100 * ref_scatter['lle_median_rel_diff']:.1f} % "
+                         f"({ref_scatter['both_chaotic']} points both call chaotic): an exact "
+                         "exponent would still differ from the reference by about this much."
+                         "\n\n")
             body += (f"Grid neighbours as a flag (the defaults): {c_new['lone_f']} labels "
                      f"differ from both mesh-frequency neighbours, {c_new['lone_f_wrong']} of "
                      f"the {c_new['wrong']} that differ from the reference among them; "

@@ -118,6 +118,12 @@ def test_convergence_table(tmp_path):
             assert c["lone_all"] <= c["lone_f"] and c["lone_all_wrong"] <= c["lone_f_wrong"]
             assert c["lone_f_wrong"] <= c["wrong"]
     assert md.count("Grid neighbours as a flag") == 3
+    assert md.count("The reference's own LLE scatter") == sum(
+        g["reference_lle_scatter"]["points"] > 0 for g in grids)
+    for g in grids:  # the reference's scatter is counted over the points both call chaotic
+        scatter = g["reference_lle_scatter"]
+        assert scatter["points"] >= 0
+        assert scatter["points"] == 0 or scatter["median_rel_diff"] >= 0
 
 
 def test_lone_labels():
