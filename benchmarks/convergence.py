@@ -210,6 +210,18 @@ def lone_labels(regime: np.ndarray, rows_too: bool) -> np.ndarray:
     return lone
 
 
+def threshold_flag(score: np.ndarray, wrong: np.ndarray, among: np.ndarray) -> dict:
+    """The best one-sided threshold on ``score`` as a flag of the labels ``among``: how many of
+    them it must flag (lowest scores first) to flag every wrong one. A label's own metric would
+    make a useful flag only if that number were close to the number of wrong labels."""
+    s, w = score[among], wrong[among]
+    need = 0
+    if w.any():
+        ranks = np.argsort(np.argsort(s, kind="stable"), kind="stable")  # 0 = lowest score
+        need = int(ranks[w].max()) + 1
+    return dict(labels=int(among.sum()), wrong=int(w.sum()), must_flag=need)
+
+
 def compare(ref: dict, new: dict, robust: np.ndarray | None = None,
             lle_ref: dict | None = None) -> dict:
     """``new`` against ``ref``; ``robust``: a mask of the points also counted apart;
@@ -248,6 +260,12 @@ def compare(ref: dict, new: dict, robust: np.ndarray | None = None,
     extra.update(lone_f=int(lone["f"].sum()), lone_f_wrong=int((lone["f"] & wrong).sum()),
                  lone_all=int(lone["all"].sum()),
                  lone_all_wrong=int((lone["all"] & wrong).sum()))
+    # a label's own exponent as a flag: chaotic labels with the smallest exponents, orbits
+    # (a period found) with the exponents nearest zero (closest to a bifurcation)
+    lle = np.nan_to_num(new["lle"].ravel(), nan=np.inf)
+    extra.update(lle_flag_chaotic=threshold_flag(lle, wrong, chaotic),
+                 lle_flag_orbit=threshold_flag(np.abs(lle), wrong,
+                                               new["period"].ravel() > 0))
     return dict(points=int(a.size), agreement=float((~wrong).mean()), wrong=int(wrong.sum()),
                 wrong_flagged=int((status[wrong] != 0).sum()),
                 not_ok=int((status != 0).sum()),
@@ -454,6 +472,14 @@ def main() -> None:
                      f"the {c_new['wrong']} that differ from the reference among them; "
                      f"{c_new['lone_all']} differ from all their neighbours, "
                      f"{c_new['lone_all_wrong']} of the {c_new['wrong']} among them.\n\n")
+            fc, fo = c_new["lle_flag_chaotic"], c_new["lle_flag_orbit"]
+            if fc["wrong"] or fo["wrong"]:
+                body += ("The exponent as a flag (the defaults): to flag the "
+                         f"{fc['wrong']} wrong chaotic labels a threshold on the LLE must "
+                         f"flag {fc['must_flag']} of the {fc['labels']} chaotic labels "
+                         f"(smallest exponents first); to flag the {fo['wrong']} wrong "
+                         f"periodic or subharmonic labels, {fo['must_flag']} of the "
+                         f"{fo['labels']} (exponents nearest zero first).\n\n")
             body += ("Defaults against the reference (rows: reference label, columns: "
                      "defaults):\n\n" + confusion_table(c_new["confusion"]))
             body += ("\n\nPrevious defaults against the reference:\n\n"

@@ -118,6 +118,14 @@ def test_convergence_table(tmp_path):
             assert c["lone_all"] <= c["lone_f"] and c["lone_all_wrong"] <= c["lone_f_wrong"]
             assert c["lone_f_wrong"] <= c["wrong"]
     assert md.count("Grid neighbours as a flag") == 3
+    assert md.count("The exponent as a flag") == sum(
+        g["new"]["lle_flag_chaotic"]["wrong"] + g["new"]["lle_flag_orbit"]["wrong"] > 0
+        for g in grids)
+    for g in grids:
+        for kind in ("lle_flag_chaotic", "lle_flag_orbit"):
+            f = g["new"][kind]
+            assert f["wrong"] <= f["must_flag"] <= f["labels"] and (f["wrong"] == 0) == (
+                f["must_flag"] == 0)
     assert md.count("The reference's own LLE scatter") == sum(
         g["reference_lle_scatter"]["points"] > 0 for g in grids)
     for g in grids:  # the reference's scatter is counted over the points both call chaotic
@@ -144,6 +152,23 @@ def test_lone_labels():
         [[False, False, False, False],
          [False, False, False, False],
          [False, False, True, True]])).all()
+
+
+def test_threshold_flag():
+    sys.path.insert(0, str(BENCH))
+    import numpy as np
+    from convergence import threshold_flag
+
+    score = np.array([0.1, 0.5, 0.2, 0.9, 0.05])
+    wrong = np.array([False, True, False, False, True])
+    among = np.array([True, True, True, True, False])
+    # among the first four, the wrong one (0.5) is the third lowest: 0.1, 0.2, 0.5
+    assert threshold_flag(score, wrong, among) == dict(labels=4, wrong=1, must_flag=3)
+    # with the fifth (the lowest, wrong too) the threshold still has to reach 0.5
+    assert threshold_flag(score, wrong, np.ones(5, bool)) == dict(labels=5, wrong=2,
+                                                                 must_flag=4)
+    # nothing wrong: nothing to flag
+    assert threshold_flag(score, np.zeros(5, bool), among)["must_flag"] == 0
 
 
 def test_worker_vs_bare_table(tmp_path):
