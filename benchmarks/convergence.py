@@ -36,11 +36,14 @@ the reference. For every run the DTE rms and mean of the points both it and the 
 periodic are compared too (the step's accuracy on an orbit: 256 steps in the reference). A run
 at another step than the reference's is also compared with the long reference at its own step
 (the same trajectory from x0, only longer): the disagreement that is the run's length alone.
-The reference's LLE (1024 periods) scatters by about 5 % itself, as much as the difference it
-is meant to measure; ``--lle-reference`` (default 4096 sampled periods, the reference's run
-otherwise) gives a second, tighter yardstick for the LLE. A line per grid counts the labels that
-a grid-neighbour check would flag (a label unlike each of its neighbours) and how many of the
-differing labels are among them.
+The reference's LLE (1024 periods) scatters itself, nearly as much as the difference it is
+meant to measure; ``--lle-reference`` (default 4096 sampled periods, the reference's run
+otherwise) gives a second, tighter yardstick for the LLE, and a line per grid gives the
+reference's own scatter against it (the difference an exact exponent would still show). Two
+lines per grid measure would-be flags of the defaults' labels: how many labels a grid-neighbour
+check would flag (a label unlike each of its neighbours) and how many of the differing labels
+are among them, and how many labels a threshold on the label's own LLE would have to flag to
+flag every differing one.
 
 The reference of a grid is cached in ``--cache`` (default ``/tmp/gearatlas-convergence``),
 keyed by the grid, the reference settings and the source of ``workers``, so that repeated
